@@ -25,6 +25,7 @@
 #include "grcpose/eval/pose_errors.h"
 #include "grcpose/eval/symmetries.h"
 #include "grcpose/io/bop.h"
+#include "grcpose/io/image_io.h"
 #include "grcpose/mesh/mesh.h"
 #include "grcpose/synth/dataset.h"
 
@@ -192,16 +193,28 @@ void BM_VsdOneEstimate(benchmark::State& state) {
   const PieceFixture f(static_cast<int>(state.range(0)));
   const PinholeCamera camera = PinholeCamera::FromK(f.k, 640, 480);
   const DistanceConverter conv(f.k, 640, 480);
-  const RenderedDistance gt = RenderDistance(f.mesh, f.gt, camera, conv);
+  const VsdModel model(f.mesh);
+  const RenderedDistance gt = RenderDistance(model, f.gt, camera, conv);
   cv::Mat test(480, 640, CV_64F, cv::Scalar(0.0));
   gt.dist.copyTo(test(gt.box));
   for (auto _ : state) {
-    const RenderedDistance est = RenderDistance(f.mesh, f.est, camera, conv);
+    const RenderedDistance est = RenderDistance(model, f.est, camera, conv);
     benchmark::DoNotOptimize(
         VsdFromDistances(test, gt, est, f.diameter_mm, kVsdDeltaMm, BopFractionThresholds()));
   }
 }
 BENCHMARK(BM_VsdOneEstimate)->ArgName("obj")->Arg(1)->Unit(benchmark::kMillisecond);
+
+// Reading and converting one test depth image (PNG decode included), as VSD does per image.
+void BM_ReadTestDepth(benchmark::State& state) {
+  BopPaths paths;
+  paths.root = BenchDataset();
+  const fs::path depth = paths.DepthPath(0, 0);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(BopDepthMm(ReadDepthImage(depth, 1.0), 1.0));
+  }
+}
+BENCHMARK(BM_ReadTestDepth)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace grcpose

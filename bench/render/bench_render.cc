@@ -78,7 +78,15 @@ void BM_RenderAllBlob15k(benchmark::State& state) {
 
 // 64 hypotheses (rotations within ~10 degrees, translations within 1 cm) rendered as 128x128
 // mask-centred crops: the object's projected box enlarged 1.35x (paper constant).
-void RenderRois(benchmark::State& state, const Mesh& mesh) {
+// closed: the mesh is declared a closed outward surface (RenderOptions::closed_surfaces, after
+// IsClosedOutwardSurface), so back faces are skipped; otherwise every face is rasterized.
+void RenderRois(benchmark::State& state, const Mesh& mesh, bool closed) {
+  RenderOptions options;
+  options.closed_surfaces = closed && IsClosedOutwardSurface(mesh);
+  if (closed && !options.closed_surfaces) {
+    state.SkipWithError("the benchmark mesh is not a closed outward surface");
+    return;
+  }
   const PinholeCamera camera = VgaCamera();
   Rng rng(11, 0, "bench_render_roi");
   std::vector<Sim3d> poses;
@@ -96,7 +104,7 @@ void RenderRois(benchmark::State& state, const Mesh& mesh) {
     covered = 0;
     for (const Sim3d& pose : poses) {
       RenderBuffers b = RenderRoi(mesh, pose, camera, x0, y0, 2 * half, 2 * half, 128, 128,
-                                  kRenderDepthMask);
+                                  kRenderDepthMask, options);
       benchmark::DoNotOptimize(b.depth.data);
       covered += cv::countNonZero(b.mask);
     }
@@ -105,14 +113,20 @@ void RenderRois(benchmark::State& state, const Mesh& mesh) {
   state.counters["covered_frac"] = covered / (64.0 * 128 * 128);
 }
 
-void BM_RenderRoi64x128Sphere15k(benchmark::State& state) { RenderRois(state, Sphere15k()); }
-void BM_RenderRoi64x128Blob15k(benchmark::State& state) { RenderRois(state, Blob15k()); }
+void BM_RenderRoi64x128Sphere15k(benchmark::State& state) {
+  RenderRois(state, Sphere15k(), true);
+}
+void BM_RenderRoi64x128Blob15k(benchmark::State& state) { RenderRois(state, Blob15k(), true); }
+void BM_RenderRoi64x128Blob15kAllFaces(benchmark::State& state) {
+  RenderRois(state, Blob15k(), false);
+}
 
 BENCHMARK(BM_RenderDepthMaskSphere15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderDepthMaskBlob15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderAllBlob15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Sphere15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Blob15k)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderRoi64x128Blob15kAllFaces)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace grcpose

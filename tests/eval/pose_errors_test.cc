@@ -415,7 +415,9 @@ TEST(VsdTest, RenderedPlaneHasItsDistance) {
   Mat3 k;
   k << 100, 0, 16, 0, 100, 16, 0, 0, 1;
   const DistanceConverter conv(k, 32, 32);
-  const RenderedDistance r = RenderDistance(quad, Pose(Mat3::Identity(), Vec3(0, 0, 500)),
+  const VsdModel model(quad);
+  EXPECT_FALSE(model.closed_surface);
+  const RenderedDistance r = RenderDistance(model, Pose(Mat3::Identity(), Vec3(0, 0, 500)),
                                             PinholeCamera::FromK(k, 32, 32), conv);
   EXPECT_EQ(r.box, cv::Rect(6, 6, 20, 20));
   EXPECT_NEAR(r.dist.at<double>(16 - 6, 16 - 6), 500.0, 1e-3);

@@ -112,6 +112,60 @@ TEST(ComputeVertexNormals, CubeCornersPointDiagonallyOutward) {
   }
 }
 
+// The unit cube with outward faces (as in the normals test above).
+Mesh OutwardCube() {
+  Mesh mesh;
+  for (int i = 0; i < 8; ++i) {
+    mesh.vertices.emplace_back((i & 1) ? 0.5f : -0.5f, (i & 2) ? 0.5f : -0.5f,
+                               (i & 4) ? 0.5f : -0.5f);
+  }
+  mesh.faces = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
+                {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
+  return mesh;
+}
+
+TEST(IsClosedOutwardSurface, AcceptsClosedOutwardMeshesOnly) {
+  const Mesh cube = OutwardCube();
+  EXPECT_TRUE(IsClosedOutwardSurface(cube));
+
+  // Texture seams: every face with its own three vertex copies is still closed by position.
+  Mesh seams;
+  for (const Eigen::Vector3i& f : cube.faces) {
+    const int base = static_cast<int>(seams.vertices.size());
+    for (int k = 0; k < 3; ++k) seams.vertices.push_back(cube.vertices[f[k]]);
+    seams.faces.emplace_back(base, base + 1, base + 2);
+  }
+  EXPECT_TRUE(IsClosedOutwardSurface(seams));
+
+  Mesh inward = cube;  // closed and consistent, but facing inwards (negative volume)
+  for (Eigen::Vector3i& f : inward.faces) std::swap(f[1], f[2]);
+  EXPECT_FALSE(IsClosedOutwardSurface(inward));
+
+  Mesh open = cube;  // one face missing: three edges with a single face
+  open.faces.pop_back();
+  EXPECT_FALSE(IsClosedOutwardSurface(open));
+
+  Mesh flipped_one = cube;  // one face against its neighbours
+  std::swap(flipped_one.faces[3][1], flipped_one.faces[3][2]);
+  EXPECT_FALSE(IsClosedOutwardSurface(flipped_one));
+
+  Mesh doubled = cube;  // a face repeated: its edges are shared by three faces
+  doubled.faces.push_back(doubled.faces[0]);
+  EXPECT_FALSE(IsClosedOutwardSurface(doubled));
+
+  Mesh two_cubes = cube;  // two disjoint closed parts are still a closed surface
+  for (const Eigen::Vector3f& v : cube.vertices) {
+    two_cubes.vertices.push_back(v + Eigen::Vector3f(3, 0, 0));
+  }
+  for (const Eigen::Vector3i& f : cube.faces) two_cubes.faces.push_back(f.array() + 8);
+  EXPECT_TRUE(IsClosedOutwardSurface(two_cubes));
+
+  Mesh nan_vertex = cube;
+  nan_vertex.vertices[0].x() = std::nanf("");
+  EXPECT_FALSE(IsClosedOutwardSurface(nan_vertex));
+  EXPECT_FALSE(IsClosedOutwardSurface(Mesh{}));
+}
+
 TEST(ComputeVertexNormals, FlatPatchGetsFaceNormalWeightedByArea) {
   Mesh mesh;
   // A large triangle facing +z and a tiny one facing +x share vertex 0.

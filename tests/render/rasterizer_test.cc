@@ -627,6 +627,50 @@ TEST(Render, BackFaceCullingDropsFacesSeenFromBehind) {
   EXPECT_EQ(cv::norm(a.depth, c.depth, cv::NORM_INF), 0);
 }
 
+// closed_surfaces skips back faces; from outside a closed outward surface that changes nothing
+// but the silhouette's rounding: the mask is identical, and depth differs only at a few rim
+// pixels where snapping let a back face's plane, extrapolated past its true edge, win the
+// z-test by a hair.
+TEST(Render, ClosedSurfacesSkipBackFacesWithTheSameResult) {
+  Rng rng(testing::TestSeed());
+  const std::vector<Mesh> meshes = {MakeUvSphere(0.1, 40, 30), MakeBlob(rng, 0.1, 60, 40),
+                                    MakeCube(0.08)};
+  const PinholeCamera cam = Camera(160, 120, 150);
+  RenderOptions closed;
+  closed.closed_surfaces = true;
+  for (size_t m = 0; m < meshes.size(); ++m) {
+    for (int trial = 0; trial < 8; ++trial) {
+      Sim3d pose;
+      pose.rotation = So3Exp(Vec3(rng.Normal(), rng.Normal(), rng.Normal()));
+      pose.translation = Vec3(rng.Uniform(-0.1, 0.1), rng.Uniform(-0.08, 0.08),
+                              rng.Uniform(0.3, 0.8));
+      // Full frame and a downscaled crop (triangles of about a pixel).
+      for (const PinholeCamera& c : {cam, cam.CroppedAndScaled(40, 30, 80, 60, 24, 18)}) {
+        const RenderBuffers all = RenderMesh(meshes[m], pose, c, kRenderDepthMask);
+        const RenderBuffers front = RenderMesh(meshes[m], pose, c, kRenderDepthMask, closed);
+        ASSERT_GT(CountNonZero(all.mask), 0);
+        EXPECT_EQ(CountNonZero(all.mask != front.mask), 0) << "mesh " << m << " trial " << trial;
+        cv::Mat diff;
+        cv::absdiff(all.depth, front.depth, diff);
+        const cv::Mat rel = diff / (all.depth + 1e-9);
+        double max_rel = 0;
+        cv::minMaxLoc(rel, nullptr, &max_rel, nullptr, nullptr, all.mask);
+        EXPECT_LT(max_rel, 1e-3) << "mesh " << m << " trial " << trial;
+        EXPECT_LE(CountNonZero(rel > 1e-6), CountNonZero(all.mask) / 50 + 1)
+            << "mesh " << m << " trial " << trial;
+      }
+    }
+  }
+  // A camera inside the sphere sees only back faces: culling is not applied, so the result is
+  // the same as without the option.
+  const Sim3d inside = Translation(0, 0, 0.02);
+  const RenderBuffers all = RenderMesh(meshes[0], inside, cam, kRenderDepthMask);
+  const RenderBuffers front = RenderMesh(meshes[0], inside, cam, kRenderDepthMask, closed);
+  EXPECT_GT(CountNonZero(all.mask), 1000);
+  EXPECT_EQ(CountNonZero(all.mask != front.mask), 0);
+  EXPECT_EQ(CountNonZero(all.depth != front.depth), 0);
+}
+
 TEST(Render, OnlyRequestedBuffersAreFilled) {
   const PinholeCamera cam = Camera(64, 48, 60);
   const Mesh sphere = MakeUvSphere(0.2, 16, 12);

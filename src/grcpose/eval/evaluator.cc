@@ -34,7 +34,7 @@ constexpr int kMotionHeadline = 2;
 // Everything the metrics need about one object, in the BOP file's millimetres.
 struct EvalObject {
   fs::path model_path;
-  Mesh mesh;                    // models_eval mesh (vertices in mm); faces for VSD renders
+  std::shared_ptr<const VsdModel> vsd_model;  // models_eval mesh (vertices in mm) for VSD
   std::vector<Vec3> points_mm;  // its vertices (float32 values as in the PLY)
   double diameter_mm = 0.0;     // models_info diameter, not recomputed
   std::vector<SymmetryTransform> symmetries;
@@ -104,8 +104,8 @@ void ProcessImage(ImageTask& task, const std::map<int, EvalObject>& objects, boo
                                         gt.translation_mm)) {
             pe.vsd.fill(1.0);
           } else {
-            if (!gt_dist[g]) gt_dist[g] = RenderDistance(obj.mesh, gt, camera, *converter);
-            if (!est_dist) est_dist = RenderDistance(obj.mesh, est, camera, *converter);
+            if (!gt_dist[g]) gt_dist[g] = RenderDistance(*obj.vsd_model, gt, camera, *converter);
+            if (!est_dist) est_dist = RenderDistance(*obj.vsd_model, est, camera, *converter);
             pe.vsd = VsdFromTestDepth(depth_mm, *converter, *gt_dist[g], *est_dist, obj.diameter_mm,
                                       delta_mm, taus);
           }
@@ -275,13 +275,13 @@ EvalObject LoadObject(const BopPaths& paths, const EvalOptions& options, int obj
     throw InputError(obj.model_path,
                      "model of object " + std::to_string(obj_id) + " (a target) not found");
   }
-  obj.mesh = LoadMesh(obj.model_path);
-  if (need_faces && obj.mesh.faces.empty()) {
+  Mesh mesh = LoadMesh(obj.model_path);
+  if (need_faces && mesh.faces.empty()) {
     throw InputError(obj.model_path, "the model has no faces; VSD renders surfaces");
   }
-  obj.points_mm.reserve(obj.mesh.vertices.size());
+  obj.points_mm.reserve(mesh.vertices.size());
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(kInf), hi = Eigen::Vector3d::Constant(-kInf);
-  for (const Eigen::Vector3f& v : obj.mesh.vertices) {
+  for (const Eigen::Vector3f& v : mesh.vertices) {
     const Vec3 p = v.cast<double>();
     obj.points_mm.push_back(p);
     lo = lo.cwiseMin(p);
@@ -301,6 +301,7 @@ EvalObject LoadObject(const BopPaths& paths, const EvalOptions& options, int obj
         << " (BOP models are in millimetres)";
     throw InputError(obj.model_path, msg.str());
   }
+  if (need_faces) obj.vsd_model = std::make_shared<const VsdModel>(std::move(mesh));
   return obj;
 }
 

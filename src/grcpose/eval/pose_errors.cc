@@ -5,6 +5,7 @@
 #include <limits>
 #include <nanoflann.hpp>
 #include <numbers>
+#include <utility>
 #include <opencv2/imgproc.hpp>
 
 #include "grcpose/render/rasterizer.h"
@@ -356,33 +357,80 @@ cv::Mat DepthToDistance(const cv::Mat& depth, const DistanceConverter& converter
   return dist;
 }
 
-RenderedDistance DistanceFromDepth(const cv::Mat& depth, const DistanceConverter& converter) {
-  CV_Assert(depth.type() == CV_32F && depth.cols == converter.width() &&
-            depth.rows == converter.height());
+RenderedDistance DistanceFromDepth(const cv::Mat& depth, const DistanceConverter& converter,
+                                   cv::Point origin) {
+  CV_Assert(depth.type() == CV_32F && origin.x >= 0 && origin.y >= 0 &&
+            origin.x + depth.cols <= converter.width() &&
+            origin.y + depth.rows <= converter.height());
   RenderedDistance out;
   // Bounding box of the non-zero depths (rendered depths are >= 0).
   const cv::Mat covered = depth != 0.0f;
-  out.box = cv::boundingRect(covered);
-  if (out.box.empty()) return RenderedDistance{};
-  const int x0 = out.box.x, y0 = out.box.y;
-  out.dist.create(out.box.size(), CV_64F);
-  for (int y = 0; y < out.box.height; ++y) {
-    const float* z = depth.ptr<float>(y0 + y);
+  const cv::Rect local = cv::boundingRect(covered);
+  if (local.empty()) return RenderedDistance{};
+  out.box = local + origin;
+  out.dist.create(local.size(), CV_64F);
+  for (int y = 0; y < local.height; ++y) {
+    const float* z = depth.ptr<float>(local.y + y);
     double* d = out.dist.ptr<double>(y);
-    for (int x = 0; x < out.box.width; ++x) d[x] = converter(x0 + x, y0 + y, z[x0 + x]);
+    for (int x = 0; x < local.width; ++x) {
+      d[x] = converter(out.box.x + x, out.box.y + y, z[local.x + x]);
+    }
   }
   return out;
 }
 
-RenderedDistance RenderDistance(const Mesh& mesh_mm, const PoseMm& pose,
+VsdModel::VsdModel(Mesh mesh)
+    : mesh_mm(std::move(mesh)),
+      bounds_mm(MeshBoundingBox(mesh_mm)),
+      closed_surface(IsClosedOutwardSurface(mesh_mm)) {}
+
+namespace {
+
+// Pixels [x0, x1) x [y0, y1) that a box in the object frame can cover at cam_from_obj; the whole
+// image when a corner is not in front of the camera.
+cv::Rect ProjectedBoxPixels(const Eigen::AlignedBox3d& box, const Sim3d& cam_from_obj,
+                            const PinholeCamera& camera) {
+  const cv::Rect image(0, 0, camera.width, camera.height);
+  double u_lo = kInf, u_hi = -kInf, v_lo = kInf, v_hi = -kInf;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Vec3 p = cam_from_obj * box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(corner));
+    if (!(p.z() > 0) || !p.allFinite()) return image;
+    const double u = camera.fx * p.x() / p.z() + camera.cx;
+    const double v = camera.fy * p.y() / p.z() + camera.cy;
+    u_lo = std::min(u_lo, u);
+    u_hi = std::max(u_hi, u);
+    v_lo = std::min(v_lo, v);
+    v_hi = std::max(v_hi, v);
+  }
+  // Pixel x is covered only if its centre x + 0.5 lies inside the projection; a pixel of margin
+  // on each side absorbs rounding.
+  const double lo_x = std::max(std::floor(u_lo) - 1.0, 0.0);
+  const double lo_y = std::max(std::floor(v_lo) - 1.0, 0.0);
+  const double hi_x = std::min(std::ceil(u_hi) + 1.0, static_cast<double>(camera.width));
+  const double hi_y = std::min(std::ceil(v_hi) + 1.0, static_cast<double>(camera.height));
+  if (!(lo_x < hi_x && lo_y < hi_y)) return {};
+  return cv::Rect(static_cast<int>(lo_x), static_cast<int>(lo_y), static_cast<int>(hi_x - lo_x),
+                  static_cast<int>(hi_y - lo_y));
+}
+
+}  // namespace
+
+RenderedDistance RenderDistance(const VsdModel& model, const PoseMm& pose,
                                 const PinholeCamera& camera, const DistanceConverter& converter) {
   Sim3d cam_from_obj;
   cam_from_obj.rotation = pose.rotation;
   cam_from_obj.translation = pose.translation_mm;
   RenderOptions options;
   options.z_near_m = 1e-3;  // the mesh is in mm here: a 1 um near plane
-  const RenderBuffers buffers = RenderMesh(mesh_mm, cam_from_obj, camera, kRenderDepth, options);
-  return DistanceFromDepth(buffers.depth, converter);
+  options.closed_surfaces = model.closed_surface;
+  const cv::Rect roi = ProjectedBoxPixels(model.bounds_mm, cam_from_obj, camera);
+  if (roi.empty()) return RenderedDistance{};
+  // A crop at scale 1: the same pixel centres as the full image, shifted by the integer origin.
+  const PinholeCamera roi_camera =
+      camera.CroppedAndScaled(roi.x, roi.y, roi.width, roi.height, roi.width, roi.height);
+  const RenderBuffers buffers =
+      RenderMesh(model.mesh_mm, cam_from_obj, roi_camera, kRenderDepth, options);
+  return DistanceFromDepth(buffers.depth, converter, roi.tl());
 }
 
 cv::Mat BopDepthMm(const cv::Mat& depth_m, double depth_scale_mm) {

@@ -127,11 +127,23 @@ struct RenderedDistance {
   cv::Rect box;  // empty when no pixel is covered
   cv::Mat dist;  // CV_64F of box size; 0 = background
 };
-// Crops a full-size distance of `depth` (CV_32F, 0 = none) to its non-zero bounding box.
-RenderedDistance DistanceFromDepth(const cv::Mat& depth, const DistanceConverter& converter);
-// Renders `mesh_mm` (vertices in mm) at `pose` with the grcpose rasterizer (pixel centres at
-// x + 0.5) into a depth image in mm, then converts it.
-RenderedDistance RenderDistance(const Mesh& mesh_mm, const PoseMm& pose,
+// Crops the distance of `depth` (CV_32F, 0 = none), whose pixel (0, 0) is image pixel `origin`,
+// to its non-zero bounding box (in image pixels).
+RenderedDistance DistanceFromDepth(const cv::Mat& depth, const DistanceConverter& converter,
+                                   cv::Point origin = {0, 0});
+
+// A models_eval mesh (vertices in mm) prepared for VSD renders, once per object: its vertex
+// bounds, so that a render covers only the image region the model can project to, and whether
+// back faces may be skipped (IsClosedOutwardSurface; the same mask, rim depths within 1e-3).
+struct VsdModel {
+  explicit VsdModel(Mesh mesh_mm);
+  Mesh mesh_mm;
+  Eigen::AlignedBox3d bounds_mm;
+  bool closed_surface = false;
+};
+// Renders the model at `pose` with the grcpose rasterizer (pixel centres at x + 0.5) into a
+// depth image in mm over the region its bounding box projects to, then converts it.
+RenderedDistance RenderDistance(const VsdModel& model, const PoseMm& pose,
                                 const PinholeCamera& camera, const DistanceConverter& converter);
 
 // The test depth image in BOP's float32 millimetres: float32(png) * float32(depth_scale), as

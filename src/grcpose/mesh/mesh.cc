@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 #include "grcpose/core/atomic_file.h"
@@ -108,6 +109,57 @@ Eigen::AlignedBox3d MeshBoundingBox(const Mesh& mesh) {
     if (v.allFinite()) box.extend(v.cast<double>());
   }
   return box;
+}
+
+bool IsClosedOutwardSurface(const Mesh& mesh) {
+  const size_t nv = mesh.vertices.size();
+  if (mesh.faces.empty() || nv > UINT32_MAX) return false;
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    if (!v.allFinite()) return false;
+  }
+  // Position identity: vertices with equal coordinates share the id of the first in sort order.
+  std::vector<uint32_t> order(nv);
+  for (size_t i = 0; i < nv; ++i) order[i] = static_cast<uint32_t>(i);
+  const auto position_less = [&](uint32_t a, uint32_t b) {
+    const Eigen::Vector3f& p = mesh.vertices[a];
+    const Eigen::Vector3f& q = mesh.vertices[b];
+    if (p.x() != q.x()) return p.x() < q.x();
+    if (p.y() != q.y()) return p.y() < q.y();
+    if (p.z() != q.z()) return p.z() < q.z();
+    return a < b;
+  };
+  std::sort(order.begin(), order.end(), position_less);
+  std::vector<uint32_t> position_id(nv);
+  for (size_t k = 0; k < nv; ++k) {
+    const bool same = k > 0 && mesh.vertices[order[k]] == mesh.vertices[order[k - 1]];
+    position_id[order[k]] = same ? position_id[order[k - 1]] : order[k];
+  }
+  std::vector<uint64_t> directed_edges;
+  directed_edges.reserve(3 * mesh.faces.size());
+  double six_volume = 0;
+  for (const Eigen::Vector3i& f : mesh.faces) {
+    uint32_t id[3];
+    for (int k = 0; k < 3; ++k) {
+      if (f[k] < 0 || static_cast<size_t>(f[k]) >= nv) return false;
+      id[k] = position_id[f[k]];
+    }
+    if (id[0] == id[1] || id[1] == id[2] || id[2] == id[0]) return false;
+    for (int k = 0; k < 3; ++k) {
+      directed_edges.push_back(uint64_t{id[k]} << 32 | id[(k + 1) % 3]);
+    }
+    const Vec3 a = mesh.vertices[f[0]].cast<double>();
+    const Vec3 b = mesh.vertices[f[1]].cast<double>();
+    const Vec3 c = mesh.vertices[f[2]].cast<double>();
+    six_volume += a.dot(b.cross(c));
+  }
+  std::sort(directed_edges.begin(), directed_edges.end());
+  for (size_t k = 0; k < directed_edges.size(); ++k) {
+    const uint64_t edge = directed_edges[k];
+    if (k + 1 < directed_edges.size() && directed_edges[k + 1] == edge) return false;
+    const uint64_t reverse = edge << 32 | edge >> 32;
+    if (!std::binary_search(directed_edges.begin(), directed_edges.end(), reverse)) return false;
+  }
+  return std::isfinite(six_volume) && six_volume > 0;
 }
 
 void ComputeVertexNormals(Mesh& mesh) {

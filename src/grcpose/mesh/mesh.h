@@ -63,6 +63,12 @@ Mesh ConvexHullMesh(const std::vector<Eigen::Vector3f>& points);
 // vertices of any shape.
 double MeshDiameter(const Mesh& mesh);
 Eigen::AlignedBox3d MeshBoundingBox(const Mesh& mesh);
+// True when the faces form a closed, consistently and outwardly oriented surface: with vertices
+// identified by position (texture seams duplicate vertices), every edge is shared by exactly two
+// faces that traverse it in opposite directions, no face repeats a position, and the signed
+// volume is positive (counter-clockwise seen from outside). From a camera outside such a surface
+// every back face is hidden, which the rasterizer exploits (RenderOptions).
+bool IsClosedOutwardSurface(const Mesh& mesh);
 // Per-vertex normals from area-weighted face normals (fills mesh.vertex_normals).
 void ComputeVertexNormals(Mesh& mesh);
 // Applies x' = s R x + t to vertices (and rotates normals).

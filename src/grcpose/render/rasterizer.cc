@@ -134,35 +134,97 @@ struct LazyFacePlane {
 // Rows at least this wide are first narrowed to the covered span.
 constexpr int64_t kSpanMinWidth = 4;
 
-// Scans the triangle with snapped vertices (x_i, y_i) over the pixel centres of its bounding
-// box. Edge function of edge a->b at p: E = (bx - ax)(py - ay) - (by - ay)(px - ax), exact in
-// int64. A front face (counter-clockwise seen from outside) has negative signed area in these
-// y-down coordinates.
-void RasterTriangle(const DepthTarget& target, int64_t x0, int64_t y0, int64_t x1, int64_t y1,
-                    int64_t x2, int64_t y2, LazyFacePlane& face_plane, int32_t id) {
-  // Pixels whose centres 256 x + 128 lie in [min, max].
-  const int64_t px_lo = std::max<int64_t>(
-      (std::min({x0, x1, x2}) - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
-  const int64_t px_hi =
-      std::min<int64_t>((std::max({x0, x1, x2}) - kHalfPixel) >> kSubpixelBits, target.width - 1);
-  if (px_lo > px_hi) return;
-  const int64_t py_lo = std::max<int64_t>(
-      (std::min({y0, y1, y2}) - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
-  const int64_t py_hi =
-      std::min<int64_t>((std::max({y0, y1, y2}) - kHalfPixel) >> kSubpixelBits, target.height - 1);
-  if (py_lo > py_hi) return;
+// A projected triangle in snapped coordinates, ordered to positive signed area (the inside is
+// where all three edge functions are >= 0), with the box of pixel centres it may cover.
+struct ScreenTriangle {
+  int64_t x0, y0, x1, y1, x2, y2;
+  int64_t px_lo, px_hi, py_lo, py_hi;
+};
 
+// Orients and bounds the triangle with snapped vertices (x_i, y_i). False when it covers no
+// pixel centre for certain: zero area, a culled back face, or an empty box. A front face
+// (counter-clockwise seen from outside) has negative signed area in these y-down coordinates.
+// The orientation comes first: with back faces culled, half of a closed mesh stops there.
+[[gnu::always_inline]] inline bool SetUpTriangle(const DepthTarget& target, int64_t x0,
+                                                 int64_t y0, int64_t x1, int64_t y1, int64_t x2,
+                                                 int64_t y2, ScreenTriangle* tri) {
   const int64_t area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
-  if (area == 0) return;
+  if (area == 0) return false;
   if (area > 0) {
-    if (target.cull_back_faces) return;
+    if (target.cull_back_faces) return false;
   } else {
     std::swap(x1, x2);
     std::swap(y1, y2);
   }
-  // Now area > 0: the inside is where all three edge functions are >= 0. Top-left rule: with
-  // this orientation a top edge runs in +x (dy == 0, dx > 0) and a left edge has dy < 0; centres
-  // exactly on any other edge are outside, which the bias -1 implements on integers.
+  // Pixels whose centres 256 x + 128 lie in [min, max].
+  tri->px_lo = std::max<int64_t>(
+      (std::min({x0, x1, x2}) - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
+  tri->px_hi =
+      std::min<int64_t>((std::max({x0, x1, x2}) - kHalfPixel) >> kSubpixelBits, target.width - 1);
+  if (tri->px_lo > tri->px_hi) return false;
+  tri->py_lo = std::max<int64_t>(
+      (std::min({y0, y1, y2}) - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
+  tri->py_hi =
+      std::min<int64_t>((std::max({y0, y1, y2}) - kHalfPixel) >> kSubpixelBits, target.height - 1);
+  if (tri->py_lo > tri->py_hi) return false;
+  tri->x0 = x0;
+  tri->y0 = y0;
+  tri->x1 = x1;
+  tri->y1 = y1;
+  tri->x2 = x2;
+  tri->y2 = y2;
+  return true;
+}
+
+// Edge a->b of a positively oriented triangle as E(p) = dx (py - ay) - dy (px - ax) - bias.
+// Top-left rule: with this orientation a top edge runs in +x (dy == 0, dx > 0) and a left edge
+// has dy < 0; centres exactly on any other edge are outside, which the bias 1 implements on
+// integers.
+struct EdgeFunction {
+  int64_t ax, ay, dx, dy, bias;
+  EdgeFunction(int64_t ax_, int64_t ay_, int64_t bx, int64_t by)
+      : ax(ax_), ay(ay_), dx(bx - ax_), dy(by - ay_) {
+    bias = (dy < 0 || (dy == 0 && dx > 0)) ? 0 : 1;
+  }
+  int64_t At(int64_t px, int64_t py) const { return dx * (py - ay) - dy * (px - ax) - bias; }
+};
+
+// Triangles whose pixel-centre box is at most kSmallSide x kSmallSide (almost every face of a
+// dense mesh in a hypothesis crop) are tested centre by centre, with the same exact edge
+// functions as the scan of larger triangles but none of its row setup.
+constexpr int64_t kSmallSide = 4;
+
+void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
+                         LazyFacePlane& face_plane, int32_t id) {
+  const EdgeFunction e0(t.x1, t.y1, t.x2, t.y2), e1(t.x2, t.y2, t.x0, t.y0),
+      e2(t.x0, t.y0, t.x1, t.y1);
+  const int64_t cx0 = t.px_lo * kSubpixel + kHalfPixel, cy0 = t.py_lo * kSubpixel + kHalfPixel;
+  int64_t r0 = e0.At(cx0, cy0), r1 = e1.At(cx0, cy0), r2 = e2.At(cx0, cy0);
+  const int64_t sx0 = -e0.dy * kSubpixel, sx1 = -e1.dy * kSubpixel, sx2 = -e2.dy * kSubpixel;
+  const int64_t sy0 = e0.dx * kSubpixel, sy1 = e1.dx * kSubpixel, sy2 = e2.dx * kSubpixel;
+  for (int64_t y = t.py_lo; y <= t.py_hi; ++y, r0 += sy0, r1 += sy1, r2 += sy2) {
+    int64_t w0 = r0, w1 = r1, w2 = r2;
+    for (int64_t x = t.px_lo; x <= t.px_hi; ++x, w0 += sx0, w1 += sx1, w2 += sx2) {
+      if ((w0 | w1 | w2) < 0) continue;
+      if (!face_plane.Get()) return;
+      const PixelPlane& plane = *face_plane.plane;
+      const float inv_z = static_cast<float>(plane.a * (static_cast<double>(x) + 0.5) +
+                                             plane.b * (static_cast<double>(y) + 0.5) + plane.c);
+      const int64_t i = y * target.width + x;
+      if (inv_z > target.inv_depth[i]) {
+        target.inv_depth[i] = inv_z;
+        target.ids[i] = id;
+      }
+    }
+  }
+}
+
+// Scans a larger triangle row by row over its box, narrowing wide rows to the covered span.
+// Edge functions are stepped incrementally, exact in int64.
+void RasterLargeTriangle(const DepthTarget& target, const ScreenTriangle& t,
+                         LazyFacePlane& face_plane, int32_t id) {
+  const int64_t x0 = t.x0, y0 = t.y0, x1 = t.x1, y1 = t.y1, x2 = t.x2, y2 = t.y2;
+  const int64_t px_lo = t.px_lo, px_hi = t.px_hi, py_lo = t.py_lo, py_hi = t.py_hi;
   const int64_t cx0 = px_lo * kSubpixel + kHalfPixel, cy0 = py_lo * kSubpixel + kHalfPixel;
   int64_t row[3], step_x[3], step_y[3];
   double inv_step_x[3];
@@ -235,6 +297,23 @@ void RasterTriangle(const DepthTarget& target, int64_t x0, int64_t y0, int64_t x
       w1 += step_x[1];
       w2 += step_x[2];
     }
+  }
+}
+
+[[gnu::always_inline]] inline void RasterSetUpTriangle(const DepthTarget& target, const ScreenTriangle& t,
+                                LazyFacePlane& face_plane, int32_t id) {
+  if (t.px_hi - t.px_lo < kSmallSide && t.py_hi - t.py_lo < kSmallSide) {
+    RasterSmallTriangle(target, t, face_plane, id);
+  } else {
+    RasterLargeTriangle(target, t, face_plane, id);
+  }
+}
+
+void RasterTriangle(const DepthTarget& target, int64_t x0, int64_t y0, int64_t x1, int64_t y1,
+                    int64_t x2, int64_t y2, LazyFacePlane& face_plane, int32_t id) {
+  ScreenTriangle t;
+  if (SetUpTriangle(target, x0, y0, x1, y1, x2, y2, &t)) {
+    RasterSetUpTriangle(target, t, face_plane, id);
   }
 }
 
@@ -477,8 +556,8 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     scratch.screen.resize(total_vertices);
   }
   if (scratch.planes.size() < static_cast<size_t>(total_faces)) scratch.planes.resize(total_faces);
-  const DepthTarget target{scratch.inv_depth.data(), scratch.ids.data(), width, height,
-                           options.cull_back_faces};
+  DepthTarget target{scratch.inv_depth.data(), scratch.ids.data(), width, height,
+                     options.cull_back_faces};
   const double z_near = options.z_near_m;
 
   for (size_t k = 0; k < items.size(); ++k) {
@@ -492,9 +571,15 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     Vec3* points = scratch.points.data() + s.vertex_begin;
     ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
     const size_t nv = mesh.vertices.size();
+    Eigen::AlignedBox3d bounds_in_cam;
     for (size_t i = 0; i < nv; ++i) {
       points[i] = sr * mesh.vertices[i].cast<double>() + t;
       screen[i] = ProjectVertex(camera, z_near, points[i]);
+    }
+    target.cull_back_faces = options.cull_back_faces;
+    if (options.closed_surfaces && !options.cull_back_faces) {
+      for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
+      target.cull_back_faces = !bounds_in_cam.contains(Vec3::Zero());
     }
     const uint32_t nv32 = static_cast<uint32_t>(nv);
     PixelPlane* planes = scratch.planes.data() + s.face_begin;
@@ -507,12 +592,16 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
                              std::to_string(nv) + ")");
       }
       const ScreenVertex a = screen[face[0]], b = screen[face[1]], c = screen[face[2]];
-      LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &camera,
-                          &planes[f], 0};
       const int32_t id = static_cast<int32_t>(s.face_begin + static_cast<int64_t>(f));
       if (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping) {
-        RasterTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, plane, id);
+        ScreenTriangle triangle;
+        if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
+        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &camera,
+                            &planes[f], 0};
+        RasterSetUpTriangle(target, triangle, plane, id);
       } else {
+        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &camera,
+                            &planes[f], 0};
         const ScreenVertex* sv[3] = {&screen[face[0]], &screen[face[1]], &screen[face[2]]};
         RasterClippedFace(target, camera, z_near, plane.p, sv, plane, id);
       }

@@ -35,6 +35,11 @@ struct RenderItem {
 struct RenderOptions {
   double z_near_m = 1e-3;  // triangles with any vertex closer than this are clipped away
   bool cull_back_faces = false;  // generated meshes are not always consistently oriented
+  // Set when every item's mesh passes IsClosedOutwardSurface. Back faces of such a surface are
+  // hidden from any camera outside it, so they are skipped for each item whose vertex bounds
+  // (camera frame) exclude the camera centre: the same coverage and mask, at about half the cost
+  // (depth may differ only where a self-intersecting surface folds inside out).
+  bool closed_surfaces = false;
   Vec3 light_dir_in_cam = Vec3(0, 0, -1);  // direction towards the light, for kRenderColor
   double ambient = 0.45;
   std::string Validate() const;

@@ -39,8 +39,11 @@ std::string EmissionOptions::Validate() const {
   return {};
 }
 
-EmissionScorer::EmissionScorer(const EmissionOptions& options, const Mesh& mesh_in_obj)
-    : options_(options), mesh_(mesh_in_obj) {}
+EmissionScorer::EmissionScorer(const EmissionOptions& options, const Mesh& mesh_in_obj,
+                               bool closed_surface)
+    : options_(options), mesh_(mesh_in_obj) {
+  render_options_.closed_surfaces = closed_surface;
+}
 
 void EmissionScorer::SetFrame(const FrameInput& frame, const Observation& obs,
                               double metric_diameter_m) {
@@ -99,7 +102,7 @@ CandidateResiduals EmissionScorer::Score(const Sim3d& cam_from_obj, double suppo
     r.centre_px = 1000.0;
   }
   const unsigned outputs = kRenderDepth | kRenderMask | (use_colour_ ? kRenderColor : 0u);
-  const RenderBuffers buffers = Render({RenderItem{&mesh_, cam_from_obj, 1}}, roi_camera_, outputs);
+  const RenderBuffers buffers = Render({RenderItem{&mesh_, cam_from_obj, 1}}, roi_camera_, outputs, render_options_);
   const int n = options_.roi_size;
   int rendered = 0, overlap = 0, occluded = 0, depth_count = 0, chroma_count = 0;
   double depth_sum = 0, chroma_sum = 0;

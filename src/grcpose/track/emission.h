@@ -6,6 +6,7 @@
 
 #include "grcpose/geometry/sim3.h"
 #include "grcpose/mesh/mesh.h"
+#include "grcpose/render/rasterizer.h"
 #include "grcpose/track/observation.h"
 
 namespace grcpose {
@@ -45,7 +46,9 @@ struct CandidateResiduals {
 // Per-frame ROI state (observed mask, depth and chromaticity resampled once).
 class EmissionScorer {
  public:
-  EmissionScorer(const EmissionOptions& options, const Mesh& mesh_in_obj);
+  // closed_surface: mesh_in_obj passed IsClosedOutwardSurface (renders skip its back faces).
+  EmissionScorer(const EmissionOptions& options, const Mesh& mesh_in_obj,
+                 bool closed_surface = false);
   void SetFrame(const FrameInput& frame, const Observation& observation, double metric_diameter_m);
   CandidateResiduals Score(const Sim3d& cam_from_obj, double support) const;
   // Robust standardisation across candidates and the weighted sum: one emission per candidate.
@@ -54,6 +57,7 @@ class EmissionScorer {
  private:
   EmissionOptions options_;
   const Mesh& mesh_;
+  RenderOptions render_options_;
   PinholeCamera camera_;
   double x0_ = 0, y0_ = 0, side_ = 1;
   PinholeCamera roi_camera_;

@@ -79,6 +79,7 @@ FrameEstimator::FrameEstimator(const FrameEstimatorOptions& options, const Onboa
     : options_(options), object_(object), bank_(bank) {
   points_in_obj_ = object.samples.points;
   render_mesh_ = SimplifyForRendering(object.mesh, options.max_render_faces);
+  render_mesh_closed_ = IsClosedOutwardSurface(render_mesh_);
   normals_in_obj_ = object.samples.normals;
 }
 
@@ -239,7 +240,7 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
   diag.num_after_nms = static_cast<int>(pool.size());
 
   // GeoCorr-Matcher and FGH-Solver per parent; emission on parents and descendants.
-  EmissionScorer scorer(options_.emission, render_mesh_);
+  EmissionScorer scorer(options_.emission, render_mesh_, render_mesh_closed_);
   scorer.SetFrame(frame, obs, diameter);
   FghSolverOptions solver_options = options_.solver;
   solver_options.estimate_scale = estimate_scale;

@@ -99,6 +99,7 @@ class FrameEstimator {
   const TemplateBank& bank_;
   std::vector<Vec3> points_in_obj_, normals_in_obj_;
   Mesh render_mesh_;  // SimplifyForRendering(object.mesh, options.max_render_faces)
+  bool render_mesh_closed_ = false;  // IsClosedOutwardSurface(render_mesh_): emission skips back faces
   std::vector<int> slot_of_point_;
 };
 
