@@ -219,4 +219,3 @@ BENCHMARK(BM_ReadTestDepth)->Unit(benchmark::kMillisecond);
 }  // namespace
 }  // namespace grcpose
 
-BENCHMARK_MAIN();

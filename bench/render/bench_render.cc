@@ -131,4 +131,3 @@ BENCHMARK(BM_RenderRoi64x128Blob15kAllFaces)->Unit(benchmark::kMillisecond);
 }  // namespace
 }  // namespace grcpose
 
-BENCHMARK_MAIN();

@@ -137,4 +137,3 @@ BENCHMARK(BM_EstimateSim3Ransac)->Args({100, 100})->Args({500, 500})->Unit(bench
 }  // namespace
 }  // namespace grcpose
 
-BENCHMARK_MAIN();

@@ -123,4 +123,3 @@ BENCHMARK(BM_CausalTrackingK64)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->
 }  // namespace
 }  // namespace grcpose
 
-BENCHMARK_MAIN();

@@ -1,5 +1,12 @@
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+#include "grcpose/core/allocator.h"
+
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -91,3 +98,16 @@ TEST(WriteFileAtomically, MissingDirectoryIsInputError) {
 
 }  // namespace
 }  // namespace grcpose
+
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
+TEST(KeepFreedMemoryInProcess, LargeBlocksComeFromTheHeapNotFromMmap) {
+  ASSERT_TRUE(grcpose::KeepFreedMemoryInProcess());
+  // A 4 MiB block (a 640x480 float image is 1.2 MiB) is served from the heap, so freeing it
+  // keeps its pages for the next frame; glibc's default would mmap it.
+  const size_t mapped_before = mallinfo2().hblks;
+  void* block = std::malloc(4 << 20);
+  ASSERT_NE(block, nullptr);
+  EXPECT_EQ(mallinfo2().hblks, mapped_before);
+  std::free(block);
+}
+#endif

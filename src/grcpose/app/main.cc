@@ -7,9 +7,11 @@
 #include <exception>
 
 #include "grcpose/app/commands.h"
+#include "grcpose/core/allocator.h"
 #include "grcpose/core/error.h"
 
 int main(int argc, char** argv) {
+  grcpose::KeepFreedMemoryInProcess();  // faster frames on VMs; see core/allocator.h
   CLI::App app{"grcpose: prior-free 6D object pose tracking (GRC-Pose)"};
   app.require_subcommand(1);
 #ifdef GRCPOSE_HAVE_CMD_DEMO
