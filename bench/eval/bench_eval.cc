@@ -211,7 +211,7 @@ void BM_ReadTestDepth(benchmark::State& state) {
   paths.root = BenchDataset();
   const fs::path depth = paths.DepthPath(0, 0);
   for (auto _ : state) {
-    benchmark::DoNotOptimize(BopDepthMm(ReadDepthImage(depth, 1.0), 1.0));
+    benchmark::DoNotOptimize(BopDepthMm(ReadDepthPngValues(depth), 1.0));
   }
 }
 BENCHMARK(BM_ReadTestDepth)->Unit(benchmark::kMillisecond);

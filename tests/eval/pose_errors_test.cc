@@ -428,10 +428,10 @@ TEST(VsdTest, RenderedPlaneHasItsDistance) {
 
 TEST(VsdTest, TestDepthIsFloat32PngTimesScale) {
   const double scale = 0.1;
-  cv::Mat depth_m(1, 3, CV_32F);
+  cv::Mat values(1, 3, CV_16U);
   const int png[3] = {12345, 0, 65535};
-  for (int x = 0; x < 3; ++x) depth_m.at<float>(0, x) = static_cast<float>(png[x] * scale / 1000.0);
-  const cv::Mat mm = BopDepthMm(depth_m, scale);
+  for (int x = 0; x < 3; ++x) values.at<uint16_t>(0, x) = static_cast<uint16_t>(png[x]);
+  const cv::Mat mm = BopDepthMm(values, scale);
   for (int x = 0; x < 3; ++x) {
     EXPECT_EQ(mm.at<float>(0, x), static_cast<float>(png[x]) * static_cast<float>(scale)) << x;
   }

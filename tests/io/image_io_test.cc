@@ -116,6 +116,10 @@ TEST(DepthImage, RoundTripsMillimetreQuantisedDepth) {
   EXPECT_EQ(raw.at<uint16_t>(0, 2), 12345);
   EXPECT_EQ(raw.at<uint16_t>(1, 1), 65535);
   EXPECT_EQ(raw.at<uint16_t>(1, 2), 1);
+  const cv::Mat stored = ReadDepthPngValues(path, cv::Size(4, 3));
+  ASSERT_EQ(stored.type(), CV_16UC1);
+  EXPECT_EQ(cv::countNonZero(stored != raw), 0);
+  EXPECT_THROW(ReadDepthPngValues(path, cv::Size(5, 3)), InputError);
   const cv::Mat read = ReadDepthImage(path, scale, cv::Size(4, 3));
   ASSERT_EQ(read.type(), CV_32F);
   for (int i = 0; i < 12; ++i) {

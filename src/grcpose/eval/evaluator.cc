@@ -75,7 +75,7 @@ void ProcessImage(ImageTask& task, const std::map<int, EvalObject>& objects, boo
   std::optional<DistanceConverter> converter;
   PinholeCamera camera;
   if (vsd) {
-    depth_mm = BopDepthMm(ReadDepthImage(task.depth_path, task.depth_scale), task.depth_scale);
+    depth_mm = BopDepthMm(ReadDepthPngValues(task.depth_path), task.depth_scale);
     camera = PinholeCamera::FromK(task.k, depth_mm.cols, depth_mm.rows);
     converter.emplace(task.k, depth_mm.cols, depth_mm.rows);
   }

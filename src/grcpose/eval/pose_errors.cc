@@ -433,19 +433,15 @@ RenderedDistance RenderDistance(const VsdModel& model, const PoseMm& pose,
   return DistanceFromDepth(buffers.depth, converter, roi.tl());
 }
 
-cv::Mat BopDepthMm(const cv::Mat& depth_m, double depth_scale_mm) {
-  CV_Assert(depth_m.type() == CV_32F);
+cv::Mat BopDepthMm(const cv::Mat& png_values, double depth_scale_mm) {
+  CV_Assert(png_values.type() == CV_16UC1);
   const float scale = static_cast<float>(depth_scale_mm);
-  cv::Mat out(depth_m.size(), CV_32F);
-  for (int y = 0; y < depth_m.rows; ++y) {
-    const float* in = depth_m.ptr<float>(y);
+  cv::Mat out(png_values.size(), CV_32F);
+  for (int y = 0; y < png_values.rows; ++y) {
+    const uint16_t* in = png_values.ptr<uint16_t>(y);
     float* o = out.ptr<float>(y);
-    for (int x = 0; x < depth_m.cols; ++x) {
-      // The png value is a non-negative integer recovered to within ~1e-3: truncating x + 0.5
-      // (no libm call) gives the same integer as std::round.
-      const double png = static_cast<double>(
-          static_cast<int64_t>(static_cast<double>(in[x]) * 1000.0 / depth_scale_mm + 0.5));
-      o[x] = static_cast<float>(png) * scale;  // float32 product as NumPy
+    for (int x = 0; x < png_values.cols; ++x) {
+      o[x] = static_cast<float>(in[x]) * scale;  // float32 product as NumPy
     }
   }
   return out;

@@ -147,9 +147,9 @@ RenderedDistance RenderDistance(const VsdModel& model, const PoseMm& pose,
                                 const PinholeCamera& camera, const DistanceConverter& converter);
 
 // The test depth image in BOP's float32 millimetres: float32(png) * float32(depth_scale), as
-// NumPy computes `load_depth(path) *= depth_scale`. depth_m is io's ReadDepthImage output
-// (png * depth_scale / 1000); the integer png values are recovered exactly by rounding.
-cv::Mat BopDepthMm(const cv::Mat& depth_m, double depth_scale_mm);
+// NumPy computes `load_depth(path) *= depth_scale`, from the PNG's stored values (CV_16UC1, io's
+// ReadDepthPngValues).
+cv::Mat BopDepthMm(const cv::Mat& png_values, double depth_scale_mm);
 
 inline constexpr double kVsdDeltaMm = 15.0;
 using VsdErrors = std::array<double, kNumBopThresholds>;

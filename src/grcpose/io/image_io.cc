@@ -122,10 +122,7 @@ cv::Mat ReadColorImage(const fs::path& path, cv::Size expected_size) {
   return image;
 }
 
-cv::Mat ReadDepthImage(const fs::path& path, double depth_scale_mm, cv::Size expected_size) {
-  if (!(std::isfinite(depth_scale_mm) && depth_scale_mm > 0)) {
-    throw InputError(path, "depth_scale must be finite and > 0");
-  }
+cv::Mat ReadDepthPngValues(const fs::path& path, cv::Size expected_size) {
   const std::string bytes = io_internal::ReadFileBytes(path);
   if (!IsPng(bytes)) {
     const std::string why = CheckComplete(bytes);
@@ -136,6 +133,14 @@ cv::Mat ReadDepthImage(const fs::path& path, double depth_scale_mm, cv::Size exp
     throw InputError(path, "depth must be 16-bit single-channel, got " + DescribeType(raw));
   }
   CheckSize(path, raw, expected_size);
+  return raw;
+}
+
+cv::Mat ReadDepthImage(const fs::path& path, double depth_scale_mm, cv::Size expected_size) {
+  if (!(std::isfinite(depth_scale_mm) && depth_scale_mm > 0)) {
+    throw InputError(path, "depth_scale must be finite and > 0");
+  }
+  const cv::Mat raw = ReadDepthPngValues(path, expected_size);
   // z [m] = value * depth_scale [mm per unit] / 1000, computed in double, stored as float.
   cv::Mat depth(raw.size(), CV_32F);
   for (int y = 0; y < raw.rows; ++y) {

@@ -9,6 +9,8 @@ namespace grcpose {
 // (missing, truncated or corrupt, wrong channel count or bit depth, unexpected size).
 // expected_size (width, height) of 0 means "any".
 cv::Mat ReadColorImage(const std::filesystem::path& path, cv::Size expected_size = {});  // CV_8UC3 BGR
+// The stored values of a depth PNG: CV_16UC1, checked like ReadDepthImage (no scaling).
+cv::Mat ReadDepthPngValues(const std::filesystem::path& path, cv::Size expected_size = {});
 // Depth PNG (uint16) scaled to metres: value * depth_scale_mm / 1000; 0 stays 0 (no reading).
 cv::Mat ReadDepthImage(const std::filesystem::path& path, double depth_scale_mm,
                        cv::Size expected_size = {});  // CV_32F metres
