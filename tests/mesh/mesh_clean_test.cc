@@ -8,6 +8,7 @@
 
 #include "grcpose/core/error.h"
 #include "grcpose/mesh/mesh.h"
+#include "mesh/mesh_test_meshes.h"
 #include "testing/testing.h"
 
 namespace grcpose {
@@ -18,16 +19,7 @@ using ::testing::HasSubstr;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-Mesh UnitCube() {
-  Mesh mesh;
-  for (int i = 0; i < 8; ++i) {
-    mesh.vertices.emplace_back((i & 1) ? 0.5f : -0.5f, (i & 2) ? 0.5f : -0.5f,
-                               (i & 4) ? 0.5f : -0.5f);
-  }
-  mesh.faces = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
-                {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
-  return mesh;
-}
+using testing::UnitCube;
 
 // Every face's normal points away from the centroid and every point lies inside all planes.
 void ExpectClosedOutwardHull(const Mesh& hull, const std::vector<Eigen::Vector3f>& points) {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "grcpose/mesh/mesh.h"
+#include "mesh/mesh_test_meshes.h"
 #include "testing/testing.h"
 
 namespace grcpose {
@@ -94,13 +95,7 @@ TEST(MeshBoundingBox, IgnoresNonFiniteVertices) {
 }
 
 TEST(ComputeVertexNormals, CubeCornersPointDiagonallyOutward) {
-  Mesh mesh;
-  for (int i = 0; i < 8; ++i) {
-    mesh.vertices.emplace_back((i & 1) ? 0.5f : -0.5f, (i & 2) ? 0.5f : -0.5f,
-                               (i & 4) ? 0.5f : -0.5f);
-  }
-  mesh.faces = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
-                {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
+  Mesh mesh = testing::UnitCube();
   ComputeVertexNormals(mesh);
   ASSERT_EQ(mesh.vertex_normals.size(), 8u);
   for (int i = 0; i < 8; ++i) {
@@ -112,20 +107,9 @@ TEST(ComputeVertexNormals, CubeCornersPointDiagonallyOutward) {
   }
 }
 
-// The unit cube with outward faces (as in the normals test above).
-Mesh OutwardCube() {
-  Mesh mesh;
-  for (int i = 0; i < 8; ++i) {
-    mesh.vertices.emplace_back((i & 1) ? 0.5f : -0.5f, (i & 2) ? 0.5f : -0.5f,
-                               (i & 4) ? 0.5f : -0.5f);
-  }
-  mesh.faces = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
-                {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
-  return mesh;
-}
 
 TEST(IsClosedOutwardSurface, AcceptsClosedOutwardMeshesOnly) {
-  const Mesh cube = OutwardCube();
+  const Mesh cube = testing::UnitCube();
   EXPECT_TRUE(IsClosedOutwardSurface(cube));
 
   // Texture seams: every face with its own three vertex copies is still closed by position.

@@ -7,21 +7,13 @@
 #include <set>
 
 #include "grcpose/mesh/mesh.h"
+#include "mesh/mesh_test_meshes.h"
 #include "testing/testing.h"
 
 namespace grcpose {
 namespace {
 
-Mesh UnitCube() {
-  Mesh mesh;
-  for (int i = 0; i < 8; ++i) {
-    mesh.vertices.emplace_back((i & 1) ? 0.5f : -0.5f, (i & 2) ? 0.5f : -0.5f,
-                               (i & 4) ? 0.5f : -0.5f);
-  }
-  mesh.faces = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
-                {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
-  return mesh;
-}
+using testing::UnitCube;
 
 // Axis of the cube face holding p (|p_k| = 0.5), or -1 if p is not on the surface.
 int CubeFaceAxis(const Vec3& p) {
