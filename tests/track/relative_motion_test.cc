@@ -191,6 +191,7 @@ TEST(EstimateRelativeMotion, PreviousDepthOnlyUsesPnp) {
     const RelativeMotionReport report = EstimateRelativeMotion(input);
     EXPECT_EQ(report.method, MotionMethod::kPnp3d2d) << report.message;
     EXPECT_TRUE(report.edge.Valid());
+    EXPECT_FALSE(report.edge.lifted_from_estimate);  // measured previous depth
     EXPECT_THAT(report.Motion(), Sim3Near(scene.world_motion, 1.0, 0.005, 1e-12));
     EXPECT_LT(report.residual, 1.0);  // px
   }
@@ -205,6 +206,7 @@ TEST(EstimateRelativeMotion, LiftDepthStandsInForMissingPreviousDepth) {
   const RelativeMotionReport report = EstimateRelativeMotion(input);
   EXPECT_EQ(report.method, MotionMethod::kPnp3d2d) << report.message;
   EXPECT_THAT(report.Motion(), Sim3Near(scene.world_motion, 1.0, 0.005, 1e-12));
+  EXPECT_TRUE(report.edge.lifted_from_estimate);
   // Deterministic: the same input gives the same edge.
   const RelativeMotionReport again = EstimateRelativeMotion(input);
   EXPECT_EQ(again.num_inliers, report.num_inliers);

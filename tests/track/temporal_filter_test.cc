@@ -315,6 +315,33 @@ TEST(TransitionLogKernel, LeakAndJumpBoundWhatAnInconsistentSuccessorReceives) {
             0.05);
 }
 
+// An edge lifted from the previous estimate (RGB only) mixes in lifted_edge_jump_factor times
+// the jump probability; with jump_probability = 0 the paper's kernel is unchanged.
+TEST(TransitionLogKernel, EdgesLiftedFromTheEstimateJumpMoreReadily) {
+  Rng rng(TestSeed());
+  const Sequence seq = MakeSequence(rng, 3);
+  MotionEdge lifted = seq.edges[1];
+  lifted.lifted_from_estimate = true;
+  TemporalFilterOptions options;
+  TemporalFilterOptions scaled = options;
+  scaled.jump_probability = options.lifted_edge_jump_factor * options.jump_probability;
+  const Eigen::MatrixXd log_lifted =
+      TransitionLogKernel(seq.poses[0], seq.poses[1], lifted, 0.1, seq.diameter, options);
+  const Eigen::MatrixXd log_expected =
+      TransitionLogKernel(seq.poses[0], seq.poses[1], seq.edges[1], 0.1, seq.diameter, scaled);
+  EXPECT_LT((log_lifted - log_expected).cwiseAbs().maxCoeff(), 1e-12);
+  for (int h = 0; h < 3; ++h) EXPECT_GE(std::exp(log_lifted(0, h)), 0.05 / 3 * (1 - 1e-9));
+  const TemporalFilterOptions paper = PaperKernel();
+  EXPECT_LT((TransitionLogKernel(seq.poses[0], seq.poses[1], lifted, 0.1, seq.diameter, paper) -
+             TransitionLogKernel(seq.poses[0], seq.poses[1], seq.edges[1], 0.1, seq.diameter, paper))
+                .cwiseAbs()
+                .maxCoeff(),
+            0.0 + 1e-15);
+  TemporalFilterOptions bad;
+  bad.lifted_edge_jump_factor = 0.5;
+  EXPECT_FALSE(bad.Validate().empty());
+}
+
 TEST(TemporalFilter, InvisibleFramesAreCarriedByTransport) {
   Rng rng(TestSeed());
   const Sequence seq = MakeSequence(rng, 4);

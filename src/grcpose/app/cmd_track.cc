@@ -52,6 +52,10 @@ void AddTrackCommand(CLI::App& app) {
   cmd->add_option("--jump", options->tracker.filter.jump_probability,
                   "Jump probability of the transition kernel (0 = the paper's kernel)")
       ->capture_default_str();
+  cmd->add_option("--jump-lifted-factor", options->tracker.filter.lifted_edge_jump_factor,
+                  "Jump probability factor after a motion edge lifted from the previous "
+                  "estimate (RGB only; capped at 0.5)")
+      ->capture_default_str();
   cmd->add_option("--tau", options->tracker.filter.default_tau, "Emission temperature tau")
       ->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads: whole tracks in parallel, the rest over each frame's candidates")->default_val(1);

@@ -261,6 +261,7 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
           {"reset", s.reset},
           {"motion", {{"method", MotionMethodName(s.motion.method)}, {"quality", s.motion.edge.quality},
                       {"inliers", s.motion.num_inliers},
+                      {"lifted_from_estimate", s.motion.edge.lifted_from_estimate},
                       {"rotation_log", {So3Log(s.motion.edge.rotation).x(), So3Log(s.motion.edge.rotation).y(),
                                         So3Log(s.motion.edge.rotation).z()}},
                       {"translation_m", {s.motion.edge.translation.x(), s.motion.edge.translation.y(),

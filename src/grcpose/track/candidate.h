@@ -48,6 +48,9 @@ struct MotionEdge {
   Mat3 rotation = Mat3::Identity();
   Vec3 translation = Vec3::Zero();
   double quality = 0.0;  // in [0, 1]
+  // The previous points were lifted with depth rendered at the previous pose estimate (RGB
+  // only, no measured or proxy depth): the edge is then right only if that estimate was.
+  bool lifted_from_estimate = false;
   static constexpr double kMinQuality = 0.1;
   bool Valid() const { return quality >= kMinQuality; }
 };

@@ -330,6 +330,7 @@ bool FitMotion(const RelativeMotionInput& input, const RelativeMotionOptions& op
   report.edge.rotation = motion.rotation;
   report.edge.translation = motion.translation;
   report.edge.quality = Quality(fit.inlier_ratio, fit.num_inliers, options);
+  report.edge.lifted_from_estimate = input.prev_depth.empty();
   report.message.clear();
   if (report.edge.Valid()) return true;
   MarkInvalid(report, "PnP alignment below minimum quality");

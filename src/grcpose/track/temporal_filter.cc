@@ -86,6 +86,9 @@ std::string TemporalFilterOptions::Validate() const {
   if (!positive(default_sigma_r)) return "default_sigma_r must be positive";
   if (std::isnan(leak_nats)) return "leak_nats must be a number (+inf disables the leak)";
   if (!(jump_probability >= 0 && jump_probability < 1)) return "jump_probability must be in [0, 1)";
+  if (!(lifted_edge_jump_factor >= 1) || !std::isfinite(lifted_edge_jump_factor)) {
+    return "lifted_edge_jump_factor must be finite and >= 1";
+  }
   return {};
 }
 
@@ -186,7 +189,11 @@ Eigen::MatrixXd TransitionLogKernel(const std::vector<Sim3d>& prev_world_from_ob
     if (std::isfinite(options.leak_nats)) row.pop_back();
     // Jump mixture: with probability jump_probability the successor is any of the K_t
     // candidates (re-acquisition after a wrong or lost chain costs log(eps / K_t) once).
-    const double eps = options.jump_probability;
+    const double eps =
+        edge.lifted_from_estimate
+            ? std::min(std::max(0.5, options.jump_probability),
+                       options.lifted_edge_jump_factor * options.jump_probability)
+            : options.jump_probability;
     const double log_stay = eps < 1 ? std::log1p(-eps) : -std::numeric_limits<double>::infinity();
     const double log_jump = eps > 0 ? std::log(eps / kc) : -std::numeric_limits<double>::infinity();
     for (int h = 0; h < kc; ++h) {

@@ -54,6 +54,14 @@ struct TemporalFilterOptions {
   // log(eps / K_t) (~9 nats at K = 128) once, so a few frames of clearly better emission
   // re-acquire the object. 0 gives the paper's kernel.
   double jump_probability = 0.01;
+  // After an edge lifted from the previous estimate (MotionEdge::lifted_from_estimate, the
+  // RGB-only lane) the jump probability is multiplied by this factor (capped at 0.5): such an
+  // edge fails whenever that estimate does, and RGB-only estimates are wrong far more often
+  // than RGB-D ones, so the chain must be let go of more readily. 5 (eps = 0.05) was the only
+  // other value tried (metric RGB-only on synth hard seed 11: causal AR 21.8 -> 22.6, smoothed
+  // 21.7 -> 22.8, framewise 22.3); RGB-D edges are unaffected, and jump_probability = 0 still
+  // gives the paper's kernel.
+  double lifted_edge_jump_factor = 5.0;
   std::string Validate() const;  // empty when valid
 };
 
