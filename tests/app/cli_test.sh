@@ -53,6 +53,7 @@ python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['scores']; sys.exit(
 expect_error "not_there" "$W/x.csv" -- track --dataset "$W/not_there" --scene 0 --out "$W/x.csv"
 expect_error "not_there.ply" "$W/x.csv" -- track --dataset "$D" --scene 0 --mesh "$W/not_there.ply" --out "$W/x.csv"
 expect_error "object-diameter" "$W/x.csv" -- track --dataset "$D" --scene 0 --depth none --object-diameter -1 --out "$W/x.csv"
+expect_error "lifted_edge_jump_factor" "$W/x.csv" -- track --dataset "$D" --scene 0 --jump-lifted-factor 0.5 --out "$W/x.csv"
 printf 'scene_id,im_id,obj_id,score,R,t,time\n0,0,1,1,1 0 0 0 1 0 0 0,0 0 500,0.1\n' > "$W/bad.csv"
 expect_error "line 2" "$W/bad.json" -- eval --dataset "$D" --results "$W/bad.csv" --json "$W/bad.json"
 expect_error "missing.csv" "" -- eval --dataset "$D" --results "$W/missing.csv"
