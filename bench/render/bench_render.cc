@@ -1,6 +1,7 @@
 // Rasterizer speed on the workloads of hypothesis scoring, with accuracy counters from the same
 // generators as the tests. Targets (one core): VGA depth+mask of a 15k-face mesh <= 3 ms;
-// 64 ROI renders of 128x128 <= 15 ms.
+// 64 ROI renders of 128x128 <= 15 ms. "Closed" variants declare the (closed) mesh so, which
+// skips its back faces; the others rasterize every face.
 
 #include <benchmark/benchmark.h>
 
@@ -48,12 +49,19 @@ const Mesh& Blob15k() {
   return mesh;
 }
 
-void RenderFull(benchmark::State& state, const Mesh& mesh, unsigned outputs) {
+// closed: as for the crops below, the mesh declared a closed outward surface.
+void RenderFull(benchmark::State& state, const Mesh& mesh, unsigned outputs, bool closed = false) {
   const PinholeCamera camera = VgaCamera();
   const Sim3d pose = ObjectPose();
+  RenderOptions options;
+  options.closed_surfaces = closed && IsClosedOutwardSurface(mesh);
+  if (closed && !options.closed_surfaces) {
+    state.SkipWithError("the benchmark mesh is not a closed outward surface");
+    return;
+  }
   int covered = 0;
   for (auto _ : state) {
-    RenderBuffers b = RenderMesh(mesh, pose, camera, outputs);
+    RenderBuffers b = RenderMesh(mesh, pose, camera, outputs, options);
     benchmark::DoNotOptimize(b.mask.data);
     covered = cv::countNonZero(b.mask);
   }
@@ -74,6 +82,9 @@ void BM_RenderDepthMaskBlob15k(benchmark::State& state) {
 }
 void BM_RenderAllBlob15k(benchmark::State& state) {
   RenderFull(state, Blob15k(), kRenderAll);
+}
+void BM_RenderDepthMaskSphere15kClosed(benchmark::State& state) {
+  RenderFull(state, Sphere15k(), kRenderDepthMask, true);
 }
 
 // 64 hypotheses (rotations within ~10 degrees, translations within 1 cm) rendered as 128x128
@@ -124,6 +135,7 @@ void BM_RenderRoi64x128Blob15kAllFaces(benchmark::State& state) {
 BENCHMARK(BM_RenderDepthMaskSphere15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderDepthMaskBlob15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderAllBlob15k)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderDepthMaskSphere15kClosed)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Sphere15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Blob15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Blob15kAllFaces)->Unit(benchmark::kMillisecond);
