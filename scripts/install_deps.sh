@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake git pkg-config
   libeigen3-dev libopencv-dev libceres-dev libassimp-dev libqhull-dev
-  nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libnanoflann-dev
+  nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libnanoflann-dev libdeflate-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 

@@ -6,10 +6,13 @@
 #include <cstdint>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/io/png_gray16.h"
 #include "grcpose/io/io_util.h"
 
 namespace grcpose {
@@ -124,6 +127,10 @@ cv::Mat ReadColorImage(const fs::path& path, cv::Size expected_size) {
 
 cv::Mat ReadDepthPngValues(const fs::path& path, cv::Size expected_size) {
   const std::string bytes = io_internal::ReadFileBytes(path);
+  if (std::optional<cv::Mat> fast = DecodeGray16Png(bytes)) {
+    CheckSize(path, *fast, expected_size);
+    return *std::move(fast);
+  }
   if (!IsPng(bytes)) {
     const std::string why = CheckComplete(bytes);
     throw InputError(path, !why.empty() ? why : "depth must be a 16-bit PNG (not a PNG file)");
