@@ -167,5 +167,24 @@ TEST(DecodeGray16Png, OtherLayoutsAndDamageAreLeftToTheGeneralDecoder) {
   EXPECT_FALSE(DecodeGray16Png(bad_filter).has_value());
 }
 
+// Random damage never reads out of bounds (run under ASan) and never yields a wrong-sized image.
+TEST(DecodeGray16Png, SurvivesRandomDamage) {
+  Rng rng(testing::TestSeed());
+  const cv::Mat depth = RandomDepth(rng, 24, 16);
+  const std::string good = EncodeWithFilters(depth, {0, 1, 2, 3, 4});
+  for (int trial = 0; trial < 300; ++trial) {
+    std::string damaged = good.substr(0, 8 + rng.UniformInt(good.size() - 7));
+    const int flips = static_cast<int>(rng.UniformInt(4));
+    for (int k = 0; k < flips && !damaged.empty(); ++k) {
+      damaged[rng.UniformInt(damaged.size())] = static_cast<char>(rng.UniformInt(256));
+    }
+    const std::optional<cv::Mat> decoded = DecodeGray16Png(damaged);
+    if (decoded.has_value()) {
+      EXPECT_EQ(decoded->type(), CV_16UC1);
+      EXPECT_GT(decoded->total(), 0u);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace grcpose
