@@ -5,6 +5,7 @@
 #include <limits>
 #include <nanoflann.hpp>
 #include <numbers>
+#include <optional>
 #include <utility>
 #include <opencv2/imgproc.hpp>
 
@@ -394,13 +395,12 @@ cv::Rect ProjectedBoxPixels(const Eigen::AlignedBox3d& box, const Sim3d& cam_fro
   double u_lo = kInf, u_hi = -kInf, v_lo = kInf, v_hi = -kInf;
   for (int corner = 0; corner < 8; ++corner) {
     const Vec3 p = cam_from_obj * box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(corner));
-    if (!(p.z() > 0) || !p.allFinite()) return image;
-    const double u = camera.fx * p.x() / p.z() + camera.cx;
-    const double v = camera.fy * p.y() / p.z() + camera.cy;
-    u_lo = std::min(u_lo, u);
-    u_hi = std::max(u_hi, u);
-    v_lo = std::min(v_lo, v);
-    v_hi = std::max(v_hi, v);
+    const std::optional<Vec2> uv = camera.Project(p);
+    if (!uv || !uv->allFinite()) return image;
+    u_lo = std::min(u_lo, uv->x());
+    u_hi = std::max(u_hi, uv->x());
+    v_lo = std::min(v_lo, uv->y());
+    v_hi = std::max(v_hi, uv->y());
   }
   // Pixel x is covered only if its centre x + 0.5 lies inside the projection; a pixel of margin
   // on each side absorbs rounding.

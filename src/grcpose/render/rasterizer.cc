@@ -1,6 +1,7 @@
 #include "grcpose/render/rasterizer.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <opencv2/imgproc.hpp>
@@ -189,6 +190,12 @@ struct EdgeFunction {
   int64_t At(int64_t px, int64_t py) const { return dx * (py - ay) - dy * (px - ax) - bias; }
 };
 
+// The edges v1->v2, v2->v0 and v0->v1 of an oriented triangle (edge k is opposite vertex k).
+std::array<EdgeFunction, 3> EdgesOf(const ScreenTriangle& t) {
+  return {EdgeFunction(t.x1, t.y1, t.x2, t.y2), EdgeFunction(t.x2, t.y2, t.x0, t.y0),
+          EdgeFunction(t.x0, t.y0, t.x1, t.y1)};
+}
+
 // Triangles whose pixel-centre box is at most kSmallSide x kSmallSide (almost every face of a
 // dense mesh in a hypothesis crop) are tested centre by centre, with the same exact edge
 // functions as the scan of larger triangles but none of its row setup.
@@ -196,8 +203,7 @@ constexpr int64_t kSmallSide = 4;
 
 void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
                          LazyFacePlane& face_plane, int32_t id) {
-  const EdgeFunction e0(t.x1, t.y1, t.x2, t.y2), e1(t.x2, t.y2, t.x0, t.y0),
-      e2(t.x0, t.y0, t.x1, t.y1);
+  const auto [e0, e1, e2] = EdgesOf(t);
   const int64_t cx0 = t.px_lo * kSubpixel + kHalfPixel, cy0 = t.py_lo * kSubpixel + kHalfPixel;
   int64_t r0 = e0.At(cx0, cy0), r1 = e1.At(cx0, cy0), r2 = e2.At(cx0, cy0);
   const int64_t sx0 = -e0.dy * kSubpixel, sx1 = -e1.dy * kSubpixel, sx2 = -e2.dy * kSubpixel;
@@ -223,19 +229,15 @@ void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
 // Edge functions are stepped incrementally, exact in int64.
 void RasterLargeTriangle(const DepthTarget& target, const ScreenTriangle& t,
                          LazyFacePlane& face_plane, int32_t id) {
-  const int64_t x0 = t.x0, y0 = t.y0, x1 = t.x1, y1 = t.y1, x2 = t.x2, y2 = t.y2;
   const int64_t px_lo = t.px_lo, px_hi = t.px_hi, py_lo = t.py_lo, py_hi = t.py_hi;
   const int64_t cx0 = px_lo * kSubpixel + kHalfPixel, cy0 = py_lo * kSubpixel + kHalfPixel;
   int64_t row[3], step_x[3], step_y[3];
   double inv_step_x[3];
-  const int64_t ax[3] = {x1, x2, x0}, ay[3] = {y1, y2, y0};
-  const int64_t bx[3] = {x2, x0, x1}, by[3] = {y2, y0, y1};
+  const std::array<EdgeFunction, 3> edges = EdgesOf(t);
   for (int e = 0; e < 3; ++e) {
-    const int64_t dx = bx[e] - ax[e], dy = by[e] - ay[e];
-    const bool top_left = dy < 0 || (dy == 0 && dx > 0);
-    row[e] = dx * (cy0 - ay[e]) - dy * (cx0 - ax[e]) - (top_left ? 0 : 1);
-    step_x[e] = -dy * kSubpixel;
-    step_y[e] = dx * kSubpixel;
+    row[e] = edges[e].At(cx0, cy0);
+    step_x[e] = -edges[e].dy * kSubpixel;
+    step_y[e] = edges[e].dx * kSubpixel;
   }
   const int64_t row_width = px_hi - px_lo;
   // The span reciprocals are only needed for wide rows (most triangles of a dense mesh cover a
@@ -300,8 +302,9 @@ void RasterLargeTriangle(const DepthTarget& target, const ScreenTriangle& t,
   }
 }
 
-[[gnu::always_inline]] inline void RasterSetUpTriangle(const DepthTarget& target, const ScreenTriangle& t,
-                                LazyFacePlane& face_plane, int32_t id) {
+[[gnu::always_inline]] inline void RasterSetUpTriangle(const DepthTarget& target,
+                                                       const ScreenTriangle& t,
+                                                       LazyFacePlane& face_plane, int32_t id) {
   if (t.px_hi - t.px_lo < kSmallSide && t.py_hi - t.py_lo < kSmallSide) {
     RasterSmallTriangle(target, t, face_plane, id);
   } else {
@@ -571,13 +574,13 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     Vec3* points = scratch.points.data() + s.vertex_begin;
     ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
     const size_t nv = mesh.vertices.size();
-    Eigen::AlignedBox3d bounds_in_cam;
     for (size_t i = 0; i < nv; ++i) {
       points[i] = sr * mesh.vertices[i].cast<double>() + t;
       screen[i] = ProjectVertex(camera, z_near, points[i]);
     }
     target.cull_back_faces = options.cull_back_faces;
     if (options.closed_surfaces && !options.cull_back_faces) {
+      Eigen::AlignedBox3d bounds_in_cam;
       for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
       target.cull_back_faces = !bounds_in_cam.contains(Vec3::Zero());
     }
