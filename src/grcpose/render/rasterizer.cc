@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <opencv2/imgproc.hpp>
@@ -9,6 +10,7 @@
 #include <utility>
 
 #include "grcpose/core/error.h"
+#include "grcpose/render/raster_kernels.h"
 
 // Design (one render, single-threaded, deterministic):
 //  1. Every item's vertices are transformed once into a reused camera-frame buffer and projected;
@@ -17,10 +19,11 @@
 //     (exact) edge functions and the top-left rule, testing pixel centres (x + 0.5, y + 0.5).
 //     The z-test compares 1/z, which is affine in image coordinates (perspective-correct).
 //     The pass writes only 1/z and the winning face's global index.
-//  3. Resolve pass: for each covered pixel, the requested outputs are computed from the
-//     winning face by intersecting the pixel's viewing ray with the face's plane (exact
-//     perspective-correct barycentrics), so unrequested attributes cost nothing and occluded
-//     fragments are never shaded.
+//  3. Resolve pass: depth (the reciprocal of the stored 1/z) and a single item's mask are
+//     written in vectorized passes over the z-buffer. For each covered pixel, the other requested
+//     outputs are computed from the winning face by intersecting the pixel's viewing ray with
+//     the face's plane (exact perspective-correct barycentrics), so unrequested attributes cost
+//     nothing and occluded fragments are never shaded.
 // Triangles crossing z = z_near, or projecting beyond a +-2^20 px guard band, are clipped in
 // camera space (Sutherland-Hodgman) before snapping.
 
@@ -43,25 +46,17 @@ namespace {
 constexpr int kSubpixelBits = 8;
 constexpr int64_t kSubpixel = int64_t{1} << kSubpixelBits;
 constexpr int64_t kHalfPixel = kSubpixel / 2;
-// Guard band in pixels: vertices projecting beyond +-kGuardPx are clipped away in camera space.
-// It bounds fixed-point coordinates by 2^28 and edge-function products by 2^59 (exact in int64).
-constexpr double kGuardPx = 1048576.0;
+// The guard band (render_detail::kGuardPx, 2^20 px; vertices beyond it are clipped in camera
+// space) bounds fixed-point coordinates by 2^28 and edge-function products by 2^59 (exact in
+// int64).
 constexpr int kMaxImageSide = 1 << 16;
 // Albedo of meshes without vertex colours or texture (the grey of SurfaceSamples).
 constexpr double kGreyAlbedo = 0.5;
 
-inline int64_t FloorToInt64(double x) {
-  const int64_t t = static_cast<int64_t>(x);
-  return static_cast<double>(t) > x ? t - 1 : t;
-}
-inline int64_t SnapToSubpixel(double u) { return FloorToInt64(u * kSubpixel + 0.5); }
-
-// Snapped projection of a vertex (1/256 px; |coordinates| <= 2^28 fit int32). x ==
-// kNeedsClipping marks a vertex that is non-finite, nearer than z_near or beyond the guard band.
-struct ScreenVertex {
-  int32_t x, y;
-};
-constexpr int32_t kNeedsClipping = INT32_MIN;
+using render_detail::kGuardPx;
+using render_detail::kNeedsClipping;
+using render_detail::ScreenVertex;
+using render_detail::SnapToSubpixel;
 
 // u = fx x / z + cx, v = fy y / z + cy (continuous image coordinates, pixel centres at +0.5).
 inline void ProjectToImage(const PinholeCamera& camera, const Vec3& p, double* u, double* v) {
@@ -70,27 +65,27 @@ inline void ProjectToImage(const PinholeCamera& camera, const Vec3& p, double* u
   *v = camera.fy * p.y() * inv_z + camera.cy;
 }
 
-inline ScreenVertex ProjectVertex(const PinholeCamera& camera, double z_near, const Vec3& p) {
-  if (!(p.z() >= z_near) || !p.allFinite()) return {kNeedsClipping, 0};
-  double u, v;
-  ProjectToImage(camera, p, &u, &v);
-  if (!(std::abs(u) <= kGuardPx && std::abs(v) <= kGuardPx)) return {kNeedsClipping, 0};
-  return {static_cast<int32_t>(SnapToSubpixel(u)), static_cast<int32_t>(SnapToSubpixel(v))};
-}
-
 // A function of the continuous image position, f(u, v) = a u + b v + c.
 struct PixelPlane {
   double a = 0, b = 0, c = 0;
   double At(double u, double v) const { return a * u + b * v + c; }
 };
 
+// The camera's pixel grid with the reciprocal focal lengths, so that mapping a ray form to
+// pixels costs no division (it runs once per covered face).
+struct RayToPixels {
+  double inv_fx, inv_fy, cx, cy;
+  explicit RayToPixels(const PinholeCamera& camera)
+      : inv_fx(1.0 / camera.fx), inv_fy(1.0 / camera.fy), cx(camera.cx), cy(camera.cy) {}
+};
+
 // The linear form w . r of the viewing ray r = ((u - cx) / fx, (v - cy) / fy, 1) as a pixel
 // plane.
-PixelPlane RayFormToPixels(const Vec3& w, const PinholeCamera& camera) {
+PixelPlane RayFormToPixels(const Vec3& w, const RayToPixels& grid) {
   PixelPlane plane;
-  plane.a = w.x() / camera.fx;
-  plane.b = w.y() / camera.fy;
-  plane.c = w.z() - plane.a * camera.cx - plane.b * camera.cy;
+  plane.a = w.x() * grid.inv_fx;
+  plane.b = w.y() * grid.inv_fy;
+  plane.c = w.z() - plane.a * grid.cx - plane.b * grid.cy;
   return plane;
 }
 
@@ -101,12 +96,12 @@ inline bool Finite(const PixelPlane& p) {
 // With n = (p1 - p0) x (p2 - p0), the ray point t r lies on the face's plane when
 // t (n . r) = n . p0; since r_z = 1, z = t and 1/z = (n . r) / (n . p0): affine in (u, v).
 // False when the plane passes through the camera centre (an edge-on face covers nothing).
-bool InverseDepthPlane(const Vec3& p0, const Vec3& p1, const Vec3& p2,
-                       const PinholeCamera& camera, PixelPlane* plane) {
+bool InverseDepthPlane(const Vec3& p0, const Vec3& p1, const Vec3& p2, const RayToPixels& grid,
+                       PixelPlane* plane) {
   const Vec3 n = (p1 - p0).cross(p2 - p0);
   const double n_dot_p0 = n.dot(p0);
   if (!(std::abs(n_dot_p0) > 0)) return false;
-  *plane = RayFormToPixels(n / n_dot_p0, camera);
+  *plane = RayFormToPixels(n * (1.0 / n_dot_p0), grid);
   return Finite(*plane);
 }
 
@@ -122,12 +117,12 @@ struct DepthTarget {
 // the per-face table the resolve pass reads.
 struct LazyFacePlane {
   const Vec3* p[3];
-  const PinholeCamera* camera;
+  const RayToPixels* grid;
   PixelPlane* plane;  // the face's table entry
   int state = 0;      // 0: not computed, 1: valid, -1: degenerate
 
   bool Get() {
-    if (state == 0) state = InverseDepthPlane(*p[0], *p[1], *p[2], *camera, plane) ? 1 : -1;
+    if (state == 0) state = InverseDepthPlane(*p[0], *p[1], *p[2], *grid, plane) ? 1 : -1;
     return state > 0;
   }
 };
@@ -136,10 +131,12 @@ struct LazyFacePlane {
 constexpr int64_t kSpanMinWidth = 4;
 
 // A projected triangle in snapped coordinates, ordered to positive signed area (the inside is
-// where all three edge functions are >= 0), with the box of pixel centres it may cover.
+// where all three edge functions are >= 0), with the box of pixel centres it may cover (clamped
+// to the target) and the extent of its vertices (not clamped).
 struct ScreenTriangle {
   int64_t x0, y0, x1, y1, x2, y2;
   int64_t px_lo, px_hi, py_lo, py_hi;
+  int64_t extent_x, extent_y;
 };
 
 // Orients and bounds the triangle with snapped vertices (x_i, y_i). False when it covers no
@@ -158,16 +155,16 @@ struct ScreenTriangle {
     std::swap(y1, y2);
   }
   // Pixels whose centres 256 x + 128 lie in [min, max].
-  tri->px_lo = std::max<int64_t>(
-      (std::min({x0, x1, x2}) - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
-  tri->px_hi =
-      std::min<int64_t>((std::max({x0, x1, x2}) - kHalfPixel) >> kSubpixelBits, target.width - 1);
+  const int64_t min_x = std::min({x0, x1, x2}), max_x = std::max({x0, x1, x2});
+  tri->px_lo = std::max<int64_t>((min_x - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
+  tri->px_hi = std::min<int64_t>((max_x - kHalfPixel) >> kSubpixelBits, target.width - 1);
   if (tri->px_lo > tri->px_hi) return false;
-  tri->py_lo = std::max<int64_t>(
-      (std::min({y0, y1, y2}) - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
-  tri->py_hi =
-      std::min<int64_t>((std::max({y0, y1, y2}) - kHalfPixel) >> kSubpixelBits, target.height - 1);
+  const int64_t min_y = std::min({y0, y1, y2}), max_y = std::max({y0, y1, y2});
+  tri->py_lo = std::max<int64_t>((min_y - kHalfPixel + kSubpixel - 1) >> kSubpixelBits, 0);
+  tri->py_hi = std::min<int64_t>((max_y - kHalfPixel) >> kSubpixelBits, target.height - 1);
   if (tri->py_lo > tri->py_hi) return false;
+  tri->extent_x = max_x - min_x;
+  tri->extent_y = max_y - min_y;
   tri->x0 = x0;
   tri->y0 = y0;
   tri->x1 = x1;
@@ -196,33 +193,40 @@ std::array<EdgeFunction, 3> EdgesOf(const ScreenTriangle& t) {
           EdgeFunction(t.x0, t.y0, t.x1, t.y1)};
 }
 
-// Triangles whose pixel-centre box is at most kSmallSide x kSmallSide (almost every face of a
-// dense mesh in a hypothesis crop) are tested centre by centre, with the same exact edge
-// functions as the scan of larger triangles but none of its row setup.
-constexpr int64_t kSmallSide = 4;
+// Triangles spanning less than 4 px each way (almost every face of a dense mesh in a hypothesis
+// crop) get their covered centres as one 16-bit mask (small_triangle_coverage.h: the same exact
+// edge functions as the row scan, all 16 centres of the box at once) and visit only those.
+static_assert(kSubpixelBits == render_detail::kSmallSubpixelBits);
+
+inline bool IsSmall(const ScreenTriangle& t) {
+  return t.extent_x < render_detail::kSmallMaxExtent && t.extent_y < render_detail::kSmallMaxExtent;
+}
 
 void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
                          LazyFacePlane& face_plane, int32_t id) {
-  const auto [e0, e1, e2] = EdgesOf(t);
   const int64_t cx0 = t.px_lo * kSubpixel + kHalfPixel, cy0 = t.py_lo * kSubpixel + kHalfPixel;
-  int64_t r0 = e0.At(cx0, cy0), r1 = e1.At(cx0, cy0), r2 = e2.At(cx0, cy0);
-  const int64_t sx0 = -e0.dy * kSubpixel, sx1 = -e1.dy * kSubpixel, sx2 = -e2.dy * kSubpixel;
-  const int64_t sy0 = e0.dx * kSubpixel, sy1 = e1.dx * kSubpixel, sy2 = e2.dx * kSubpixel;
-  for (int64_t y = t.py_lo; y <= t.py_hi; ++y, r0 += sy0, r1 += sy1, r2 += sy2) {
-    int64_t w0 = r0, w1 = r1, w2 = r2;
-    for (int64_t x = t.px_lo; x <= t.px_hi; ++x, w0 += sx0, w1 += sx1, w2 += sx2) {
-      if ((w0 | w1 | w2) < 0) continue;
-      if (!face_plane.Get()) return;
-      const PixelPlane& plane = *face_plane.plane;
-      const float inv_z = static_cast<float>(plane.a * (static_cast<double>(x) + 0.5) +
-                                             plane.b * (static_cast<double>(y) + 0.5) + plane.c);
-      const int64_t i = y * target.width + x;
-      if (inv_z > target.inv_depth[i]) {
-        target.inv_depth[i] = inv_z;
-        target.ids[i] = id;
-      }
+  const render_detail::SmallTriangle relative{
+      {static_cast<int32_t>(t.x0 - cx0), static_cast<int32_t>(t.x1 - cx0),
+       static_cast<int32_t>(t.x2 - cx0)},
+      {static_cast<int32_t>(t.y0 - cy0), static_cast<int32_t>(t.y1 - cy0),
+       static_cast<int32_t>(t.y2 - cy0)},
+      static_cast<int>(t.px_hi - t.px_lo + 1),
+      static_cast<int>(t.py_hi - t.py_lo + 1)};
+  uint32_t covered = render_detail::SmallCoverage(relative);
+  if (covered == 0 || !face_plane.Get()) return;
+  const PixelPlane& plane = *face_plane.plane;
+  do {
+    const int bit = std::countr_zero(covered);
+    covered &= covered - 1;
+    const int64_t x = t.px_lo + (bit & 3), y = t.py_lo + (bit >> 2);
+    const float inv_z = static_cast<float>(plane.a * (static_cast<double>(x) + 0.5) +
+                                           plane.b * (static_cast<double>(y) + 0.5) + plane.c);
+    const int64_t i = y * target.width + x;
+    if (inv_z > target.inv_depth[i]) {
+      target.inv_depth[i] = inv_z;
+      target.ids[i] = id;
     }
-  }
+  } while (covered != 0);
 }
 
 // Scans a larger triangle row by row over its box, narrowing wide rows to the covered span.
@@ -305,7 +309,7 @@ void RasterLargeTriangle(const DepthTarget& target, const ScreenTriangle& t,
 [[gnu::always_inline]] inline void RasterSetUpTriangle(const DepthTarget& target,
                                                        const ScreenTriangle& t,
                                                        LazyFacePlane& face_plane, int32_t id) {
-  if (t.px_hi - t.px_lo < kSmallSide && t.py_hi - t.py_lo < kSmallSide) {
+  if (IsSmall(t)) {
     RasterSmallTriangle(target, t, face_plane, id);
   } else {
     RasterLargeTriangle(target, t, face_plane, id);
@@ -434,12 +438,13 @@ struct FaceShading {
 // Barycentrics of the ray point: with P = [p0 p1 p2] (columns) and z r = P lambda,
 // lambda = z P^-1 r, and the rows of P^-1 are (p1 x p2, p2 x p0, p0 x p1) / det P, with
 // det P = n . p0 for n = (p1 - p0) x (p2 - p0); row 0 sums with the others to the 1/z plane.
-void ComputeFaceShading(const Vec3& p0, const Vec3& p1, const Vec3& p2,
-                        const PinholeCamera& camera, FaceShading* shading) {
+void ComputeFaceShading(const Vec3& p0, const Vec3& p1, const Vec3& p2, const RayToPixels& grid,
+                        FaceShading* shading) {
   const Vec3 n = (p1 - p0).cross(p2 - p0);
   const double det = n.dot(p0);
-  shading->bary1 = RayFormToPixels(p2.cross(p0) / det, camera);
-  shading->bary2 = RayFormToPixels(p0.cross(p1) / det, camera);
+  const double inv_det = 1.0 / det;
+  shading->bary1 = RayFormToPixels(p2.cross(p0) * inv_det, grid);
+  shading->bary2 = RayFormToPixels(p0.cross(p1) * inv_det, grid);
   // n . p0 > 0: the normal points away from the camera, the face is seen from behind.
   shading->back_facing = det > 0;
   shading->normal = (shading->back_facing ? -n : n).normalized();
@@ -562,6 +567,7 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   DepthTarget target{scratch.inv_depth.data(), scratch.ids.data(), width, height,
                      options.cull_back_faces};
   const double z_near = options.z_near_m;
+  const RayToPixels grid(camera);
 
   for (size_t k = 0; k < items.size(); ++k) {
     const ItemSetup& s = setups[k];
@@ -571,18 +577,33 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     // x_cam = s R x_obj + t, vertices transformed once per render.
     const Mat3 sr = cam_from_obj.scale * cam_from_obj.rotation;
     const Vec3& t = cam_from_obj.translation;
+    render_detail::VertexProjection projection;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) projection.m[3 * r + c] = sr(r, c);
+      projection.t[r] = t[r];
+    }
+    projection.fx = camera.fx;
+    projection.fy = camera.fy;
+    projection.cx = camera.cx;
+    projection.cy = camera.cy;
+    projection.z_near = z_near;
     Vec3* points = scratch.points.data() + s.vertex_begin;
     ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
     const size_t nv = mesh.vertices.size();
-    for (size_t i = 0; i < nv; ++i) {
-      points[i] = sr * mesh.vertices[i].cast<double>() + t;
-      screen[i] = ProjectVertex(camera, z_near, points[i]);
-    }
+    static_assert(sizeof(Vec3) == 3 * sizeof(double), "camera-frame vertices are packed xyz");
+    const double min_z = render_detail::TransformAndProject(
+        projection, mesh.vertices.data(), nv, reinterpret_cast<double*>(points), screen);
     target.cull_back_faces = options.cull_back_faces;
     if (options.closed_surfaces && !options.cull_back_faces) {
-      Eigen::AlignedBox3d bounds_in_cam;
-      for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
-      target.cull_back_faces = !bounds_in_cam.contains(Vec3::Zero());
+      // The camera centre lies outside the vertex bounds for certain when every vertex is in
+      // front of it (the usual case); otherwise the whole box decides.
+      bool camera_outside = min_z > 0;
+      if (!camera_outside) {
+        Eigen::AlignedBox3d bounds_in_cam;
+        for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
+        camera_outside = !bounds_in_cam.contains(Vec3::Zero());
+      }
+      target.cull_back_faces = camera_outside;
     }
     const uint32_t nv32 = static_cast<uint32_t>(nv);
     PixelPlane* planes = scratch.planes.data() + s.face_begin;
@@ -599,11 +620,11 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
       if (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping) {
         ScreenTriangle triangle;
         if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
-        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &camera,
+        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &grid,
                             &planes[f], 0};
         RasterSetUpTriangle(target, triangle, plane, id);
       } else {
-        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &camera,
+        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &grid,
                             &planes[f], 0};
         const ScreenVertex* sv[3] = {&screen[face[0]], &screen[face[1]], &screen[face[2]]};
         RasterClippedFace(target, camera, z_near, plane.p, sv, plane, id);
@@ -617,13 +638,19 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   const bool want_mask = (outputs & kRenderMask) != 0;
   const bool want_coords = (outputs & kRenderObjectCoords) != 0;
   const bool want_face_id = (outputs & kRenderFaceId) != 0;
-  if (want_depth) buffers.depth = cv::Mat::zeros(height, width, CV_32F);
-  if (want_mask) buffers.mask = cv::Mat::zeros(height, width, CV_8U);
+  // Depth, and the mask of a single item, are written at every pixel below.
+  if (want_depth) buffers.depth.create(height, width, CV_32F);
+  if (want_mask) {
+    if (items.size() == 1) {
+      buffers.mask.create(height, width, CV_8U);
+    } else {
+      buffers.mask = cv::Mat::zeros(height, width, CV_8U);
+    }
+  }
   if (want_normals) buffers.normals = cv::Mat::zeros(height, width, CV_32FC3);
   if (want_coords) buffers.object_coords = cv::Mat::zeros(height, width, CV_32FC3);
   if (want_face_id) buffers.face_id = cv::Mat(height, width, CV_32S, cv::Scalar(-1));
   if (want_color) buffers.color = cv::Mat::zeros(height, width, CV_8UC3);
-  if (items.empty() || (outputs & kRenderAll) == 0) return buffers;
 
   // Barycentrics are needed for object coordinates, colour and interpolated vertex normals;
   // face normals and barycentric planes are computed once per visible face.
@@ -641,12 +668,32 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   const uint32_t stamp = scratch.stamp;
   const Vec3 light = options.light_dir_in_cam.normalized();
 
+  // Depth, and the mask of a single item, come straight from the z-buffer in passes the compiler
+  // vectorizes: z = 1 / (1/z) in float (within 1e-7 relative of the face's exact plane).
+  const float* inv_depth = scratch.inv_depth.data();
+  if (want_depth) {
+    float* depth = buffers.depth.ptr<float>();
+    for (size_t i = 0; i < num_pixels; ++i) {
+      const bool covered = inv_depth[i] > 0;
+      const float divisor = covered ? inv_depth[i] : 1.0f;
+      depth[i] = covered ? 1.0f / divisor : 0.0f;
+    }
+  }
+  const bool one_item = items.size() == 1;
+  if (want_mask && one_item) {
+    uint8_t* mask = buffers.mask.ptr<uint8_t>();
+    const uint8_t id = setups[0].id;
+    for (size_t i = 0; i < num_pixels; ++i) mask[i] = inv_depth[i] > 0 ? id : 0;
+  }
+  if (items.empty() || (!need_shading && !want_face_id && !(want_mask && !one_item))) {
+    return buffers;
+  }
+
   size_t current = 0;
   for (int y = 0; y < height; ++y) {
     const float* z_row = scratch.inv_depth.data() + static_cast<size_t>(y) * width;
     const int32_t* id_row = scratch.ids.data() + static_cast<size_t>(y) * width;
-    float* depth_row = want_depth ? buffers.depth.ptr<float>(y) : nullptr;
-    uint8_t* mask_row = want_mask ? buffers.mask.ptr<uint8_t>(y) : nullptr;
+    uint8_t* mask_row = want_mask && !one_item ? buffers.mask.ptr<uint8_t>(y) : nullptr;
     int32_t* face_row = want_face_id ? buffers.face_id.ptr<int32_t>(y) : nullptr;
     const double v = y + 0.5;
     for (int x = 0; x < width; ++x) {
@@ -657,19 +704,19 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
         while (gid >= setups[current].face_end) ++current;
       }
       const ItemSetup& s = setups[current];
-      const double u = x + 0.5;
-      const double z = 1.0 / scratch.planes[gid].At(u, v);
-      if (want_depth) depth_row[x] = static_cast<float>(z);
-      if (want_mask) mask_row[x] = s.id;
+      if (mask_row != nullptr) mask_row[x] = s.id;
       if (want_face_id) face_row[x] = static_cast<int32_t>(gid - s.face_begin);
       if (!need_shading) continue;
+
+      const double u = x + 0.5;
+      const double z = 1.0 / scratch.planes[gid].At(u, v);
 
       const Mesh& mesh = *s.mesh;
       const Eigen::Vector3i& face = mesh.faces[gid - s.face_begin];
       FaceShading& shading = scratch.faces[gid];
       if (scratch.face_stamp[gid] != stamp) {
         const Vec3* points = scratch.points.data() + s.vertex_begin;
-        ComputeFaceShading(points[face[0]], points[face[1]], points[face[2]], camera, &shading);
+        ComputeFaceShading(points[face[0]], points[face[1]], points[face[2]], grid, &shading);
         scratch.face_stamp[gid] = stamp;
       }
       const double b1 = shading.bary1.At(u, v) * z;
