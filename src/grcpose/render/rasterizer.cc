@@ -202,8 +202,8 @@ inline bool IsSmall(const ScreenTriangle& t) {
   return t.extent_x < render_detail::kSmallMaxExtent && t.extent_y < render_detail::kSmallMaxExtent;
 }
 
-void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
-                         LazyFacePlane& face_plane, int32_t id) {
+// The covered-centre mask of a small triangle (bit 4 j + i: centre (px_lo + i, py_lo + j)).
+inline uint32_t SmallTriangleCoverage(const ScreenTriangle& t) {
   const int64_t cx0 = t.px_lo * kSubpixel + kHalfPixel, cy0 = t.py_lo * kSubpixel + kHalfPixel;
   const render_detail::SmallTriangle relative{
       {static_cast<int32_t>(t.x0 - cx0), static_cast<int32_t>(t.x1 - cx0),
@@ -212,13 +212,16 @@ void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
        static_cast<int32_t>(t.y2 - cy0)},
       static_cast<int>(t.px_hi - t.px_lo + 1),
       static_cast<int>(t.py_hi - t.py_lo + 1)};
-  uint32_t covered = render_detail::SmallCoverage(relative);
-  if (covered == 0 || !face_plane.Get()) return;
-  const PixelPlane& plane = *face_plane.plane;
+  return render_detail::SmallCoverage(relative);
+}
+
+// z-tests and writes the fragments of the centres in a non-empty coverage mask.
+inline void WriteCoveredCentres(const DepthTarget& target, const PixelPlane& plane, int64_t px_lo,
+                                int64_t py_lo, uint32_t covered, int32_t id) {
   do {
     const int bit = std::countr_zero(covered);
     covered &= covered - 1;
-    const int64_t x = t.px_lo + (bit & 3), y = t.py_lo + (bit >> 2);
+    const int64_t x = px_lo + (bit & 3), y = py_lo + (bit >> 2);
     const float inv_z = static_cast<float>(plane.a * (static_cast<double>(x) + 0.5) +
                                            plane.b * (static_cast<double>(y) + 0.5) + plane.c);
     const int64_t i = y * target.width + x;
@@ -228,6 +231,22 @@ void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
     }
   } while (covered != 0);
 }
+
+void RasterSmallTriangle(const DepthTarget& target, const ScreenTriangle& t,
+                         LazyFacePlane& face_plane, int32_t id) {
+  const uint32_t covered = SmallTriangleCoverage(t);
+  if (covered == 0 || !face_plane.Get()) return;
+  WriteCoveredCentres(target, *face_plane.plane, t.px_lo, t.py_lo, covered, id);
+}
+
+// A small triangle that covers some centre, kept for the second half of an item's visibility
+// pass. Appending every small triangle's mask and advancing only past non-empty ones replaces a
+// branch on coverage, which for the tiny faces of a dense mesh is as good as a coin toss.
+struct CoveredSmallFace {
+  int32_t face;  // within the item's mesh
+  int32_t px_lo, py_lo;
+  uint32_t covered;
+};
 
 // Scans a larger triangle row by row over its box, narrowing wide rows to the covered span.
 // Edge functions are stepped incrementally, exact in int64.
@@ -494,6 +513,7 @@ struct Scratch {
   std::vector<Vec3> points;           // camera-frame vertices of all items
   std::vector<ScreenVertex> screen;   // their snapped projections
   std::vector<PixelPlane> planes;     // per face: 1/z plane, written when the face covers a pixel
+  std::vector<CoveredSmallFace> covered_small;  // one item's small faces covering some centre
   std::vector<FaceShading> faces;
   std::vector<uint32_t> face_stamp;  // == stamp: faces[i] is computed for this render
   uint32_t stamp = 0;
@@ -607,6 +627,11 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     }
     const uint32_t nv32 = static_cast<uint32_t>(nv);
     PixelPlane* planes = scratch.planes.data() + s.face_begin;
+    if (scratch.covered_small.size() < mesh.faces.size()) {
+      scratch.covered_small.resize(mesh.faces.size());
+    }
+    CoveredSmallFace* covered_small = scratch.covered_small.data();
+    size_t num_covered_small = 0;
     for (size_t f = 0; f < mesh.faces.size(); ++f) {
       const Eigen::Vector3i& face = mesh.faces[f];
       if (static_cast<uint32_t>(face[0]) >= nv32 || static_cast<uint32_t>(face[1]) >= nv32 ||
@@ -620,15 +645,34 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
       if (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping) {
         ScreenTriangle triangle;
         if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
+        if (IsSmall(triangle)) {
+          const uint32_t covered = SmallTriangleCoverage(triangle);
+          covered_small[num_covered_small] = {static_cast<int32_t>(f),
+                                              static_cast<int32_t>(triangle.px_lo),
+                                              static_cast<int32_t>(triangle.py_lo), covered};
+          num_covered_small += covered != 0 ? 1 : 0;
+          continue;
+        }
         LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &grid,
                             &planes[f], 0};
-        RasterSetUpTriangle(target, triangle, plane, id);
+        RasterLargeTriangle(target, triangle, plane, id);
       } else {
         LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &grid,
                             &planes[f], 0};
         const ScreenVertex* sv[3] = {&screen[face[0]], &screen[face[1]], &screen[face[2]]};
         RasterClippedFace(target, camera, z_near, plane.p, sv, plane, id);
       }
+    }
+    // Second half: the small faces that cover some centre, in face order.
+    for (size_t k = 0; k < num_covered_small; ++k) {
+      const CoveredSmallFace& small = covered_small[k];
+      const Eigen::Vector3i& face = mesh.faces[small.face];
+      if (!InverseDepthPlane(points[face[0]], points[face[1]], points[face[2]], grid,
+                             &planes[small.face])) {
+        continue;
+      }
+      WriteCoveredCentres(target, planes[small.face], small.px_lo, small.py_lo, small.covered,
+                          static_cast<int32_t>(s.face_begin + small.face));
     }
   }
 
