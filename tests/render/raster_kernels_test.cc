@@ -170,9 +170,12 @@ VertexProjection TestProjection() {
 
 std::vector<Eigen::Vector3f> TestVertices() {
   std::mt19937 rng(3);
-  std::normal_distribution<float> normal(0.0f, 0.3f);
+  // The first 100 near the origin (all projecting well inside the guard band, in front of the
+  // camera), the rest spread wider (some behind it).
+  std::normal_distribution<float> near(0.0f, 0.05f), wide(0.0f, 0.3f);
   std::vector<Eigen::Vector3f> vertices;
-  for (int i = 0; i < 4001; ++i) vertices.emplace_back(normal(rng), normal(rng), normal(rng));
+  for (int i = 0; i < 100; ++i) vertices.emplace_back(near(rng), near(rng), near(rng));
+  for (int i = 0; i < 3901; ++i) vertices.emplace_back(wide(rng), wide(rng), wide(rng));
   // Behind the camera, at its centre, on the near plane, far outside the image, non-finite.
   const float inf = std::numeric_limits<float>::infinity();
   const float nan = std::numeric_limits<float>::quiet_NaN();
@@ -189,7 +192,7 @@ TEST(TransformAndProject, ScalarMatchesTheDefinition) {
   const std::vector<Eigen::Vector3f> vertices = TestVertices();
   std::vector<double> points(3 * vertices.size());
   std::vector<ScreenVertex> screen(vertices.size());
-  const double min_z =
+  const ProjectionSummary summary =
       TransformAndProjectScalar(p, vertices.data(), vertices.size(), points.data(), screen.data());
   double expected_min_z = std::numeric_limits<double>::infinity();
   int usable = 0;
@@ -218,21 +221,30 @@ TEST(TransformAndProject, ScalarMatchesTheDefinition) {
     EXPECT_LE(std::abs(screen[i].y - std::floor(256 * v + 0.5)), 1) << "vertex " << i;
   }
   EXPECT_GT(usable, 3500);  // most vertices lie in front of the camera
-  EXPECT_EQ(min_z, expected_min_z);
+  EXPECT_EQ(summary.min_z, expected_min_z);
+  EXPECT_TRUE(summary.any_needs_clipping);
+  // The first 100 random vertices (all in front, within the guard band) need no clipping.
+  const ProjectionSummary first = TransformAndProjectScalar(p, vertices.data(), 100, points.data(),
+                                                            screen.data());
+  for (int i = 0; i < 100; ++i) ASSERT_NE(screen[i].x, kNeedsClipping) << i;
+  EXPECT_FALSE(first.any_needs_clipping);
 }
 
 TEST(TransformAndProject, Sse2MatchesScalarBitForBit) {
 #if defined(__SSE2__)
   const VertexProjection p = TestProjection();
   const std::vector<Eigen::Vector3f> vertices = TestVertices();
-  for (size_t n : {vertices.size(), vertices.size() - 1, size_t{1}, size_t{0}}) {
+  // All vertices (some need clipping); all but the last (an odd count); the first 100 (none
+  // needs clipping); one; none.
+  for (size_t n : {vertices.size(), vertices.size() - 1, size_t{100}, size_t{1}, size_t{0}}) {
     std::vector<double> points_a(3 * n + 3, -7.0), points_b(3 * n + 3, -7.0);
     std::vector<ScreenVertex> screen_a(n + 1, {1, 2}), screen_b(n + 1, {1, 2});
-    const double min_a =
+    const ProjectionSummary a =
         TransformAndProjectScalar(p, vertices.data(), n, points_a.data(), screen_a.data());
-    const double min_b =
+    const ProjectionSummary b =
         TransformAndProjectSse2(p, vertices.data(), n, points_b.data(), screen_b.data());
-    EXPECT_EQ(min_a, min_b) << "n = " << n;
+    EXPECT_EQ(a.min_z, b.min_z) << "n = " << n;
+    EXPECT_EQ(a.any_needs_clipping, b.any_needs_clipping) << "n = " << n;
     for (size_t i = 0; i < 3 * n + 3; ++i) {
       // NaN coordinates compare unequal to themselves; compare their bits.
       ASSERT_EQ(std::memcmp(&points_a[i], &points_b[i], sizeof(double)), 0) << "n " << n << " i " << i;

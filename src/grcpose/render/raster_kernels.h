@@ -67,24 +67,37 @@ inline void TransformAndProjectOne(const VertexProjection& p, const Eigen::Vecto
                    : ScreenVertex{kNeedsClipping, 0};
 }
 
-// Transforms and projects n vertices; out holds 3 n doubles (x, y, z per vertex). Returns the
-// smallest z (NaN ignored; +inf for none).
-inline double TransformAndProjectScalar(const VertexProjection& p, const Eigen::Vector3f* in,
-                                        size_t n, double* out, ScreenVertex* screen) {
-  double min_z = std::numeric_limits<double>::infinity();
+// What the rasterizer needs to know about a whole set of projected vertices.
+struct ProjectionSummary {
+  double min_z = std::numeric_limits<double>::infinity();  // smallest z, NaN ignored
+  bool any_needs_clipping = false;                          // some screen x == kNeedsClipping
+
+  void Merge(const ProjectionSummary& other) {
+    min_z = other.min_z < min_z ? other.min_z : min_z;
+    any_needs_clipping = any_needs_clipping || other.any_needs_clipping;
+  }
+};
+
+// Transforms and projects n vertices; out holds 3 n doubles (x, y, z per vertex).
+inline ProjectionSummary TransformAndProjectScalar(const VertexProjection& p,
+                                                   const Eigen::Vector3f* in, size_t n,
+                                                   double* out, ScreenVertex* screen) {
+  ProjectionSummary summary;
   for (size_t i = 0; i < n; ++i) {
     TransformAndProjectOne(p, in[i], out + 3 * i, screen + i);
     const double z = out[3 * i + 2];
-    min_z = z < min_z ? z : min_z;
+    summary.min_z = z < summary.min_z ? z : summary.min_z;
+    summary.any_needs_clipping = summary.any_needs_clipping || screen[i].x == kNeedsClipping;
   }
-  return min_z;
+  return summary;
 }
 
 #if defined(__SSE2__)
 // Two vertices per step, with the scalar version's operations in the same order (SSE2 has no
 // fused multiply-add), so the results are bit-identical.
-inline double TransformAndProjectSse2(const VertexProjection& p, const Eigen::Vector3f* in,
-                                      size_t n, double* out, ScreenVertex* screen) {
+inline ProjectionSummary TransformAndProjectSse2(const VertexProjection& p,
+                                                 const Eigen::Vector3f* in, size_t n, double* out,
+                                                 ScreenVertex* screen) {
   __m128d m[9];
   for (int k = 0; k < 9; ++k) m[k] = _mm_set1_pd(p.m[k]);
   const __m128d tx = _mm_set1_pd(p.t[0]), ty = _mm_set1_pd(p.t[1]), tz = _mm_set1_pd(p.t[2]);
@@ -97,6 +110,7 @@ inline double TransformAndProjectSse2(const VertexProjection& p, const Eigen::Ve
   const __m128d one = _mm_set1_pd(1.0), scale = _mm_set1_pd(256.0), half = _mm_set1_pd(0.5);
   const __m128i clipped = _mm_setr_epi32(kNeedsClipping, 0, kNeedsClipping, 0);
   __m128d min_z = _mm_set1_pd(std::numeric_limits<double>::infinity());
+  __m128d all_usable = _mm_castsi128_pd(_mm_set1_epi32(-1));
 
   // floor(256 w + 0.5) of both lanes as int32 in lanes 0 and 1.
   const auto snap = [&](__m128d w) {
@@ -135,23 +149,25 @@ inline double TransformAndProjectSse2(const VertexProjection& p, const Eigen::Ve
         _mm_and_pd(_mm_cmple_pd(_mm_and_pd(u, abs_mask), guard),
                    _mm_cmple_pd(_mm_and_pd(v, abs_mask), guard)));
     const __m128i snapped = _mm_unpacklo_epi32(snap(u), snap(v));  // x0 y0 x1 y1
+    all_usable = _mm_and_pd(all_usable, usable);
     const __m128i keep = _mm_castpd_si128(usable);                 // per vertex: 64-bit lanes
     _mm_storeu_si128(reinterpret_cast<__m128i*>(screen + i),
                      _mm_or_si128(_mm_and_si128(keep, snapped), _mm_andnot_si128(keep, clipped)));
   }
   double lanes[2];
   _mm_storeu_pd(lanes, min_z);
-  double result = lanes[0] < lanes[1] ? lanes[0] : lanes[1];
+  ProjectionSummary summary;
+  summary.min_z = lanes[0] < lanes[1] ? lanes[0] : lanes[1];
+  summary.any_needs_clipping = _mm_movemask_pd(all_usable) != 3;
   if (i < n) {
-    const double tail = TransformAndProjectScalar(p, in + i, n - i, out + 3 * i, screen + i);
-    result = tail < result ? tail : result;
+    summary.Merge(TransformAndProjectScalar(p, in + i, n - i, out + 3 * i, screen + i));
   }
-  return result;
+  return summary;
 }
 #endif
 
-inline double TransformAndProject(const VertexProjection& p, const Eigen::Vector3f* in, size_t n,
-                                  double* out, ScreenVertex* screen) {
+inline ProjectionSummary TransformAndProject(const VertexProjection& p, const Eigen::Vector3f* in,
+                                             size_t n, double* out, ScreenVertex* screen) {
 #if defined(__SSE2__)
   return TransformAndProjectSse2(p, in, n, out, screen);
 #else
@@ -220,9 +236,31 @@ inline uint32_t SmallCoverageScalar(const SmallTriangle& t) {
 }
 
 #if defined(__SSE2__)
-// Each row j of centres is one register: lane i holds the int16 pair (256 i, 256 j), and
-// _mm_madd_epi16 with the pair (-dy, dx) gives -dy 256 i + dx 256 j exactly in int32.
-inline uint32_t SmallCoverageSse2(const SmallTriangle& t) {
+// The three edges are set up side by side, edge k in lane k: its start a = vertex k+1 and
+// end b = vertex k+2, (dx, dy) = b - a, and E at the origin, dy ax - dx ay - bias, from
+// _mm_madd_epi16 on the int16 pairs (ax, ay) and (dy, -dx). Then each row j of centres is one
+// register per edge: lane i holds the int16 pair (256 i, 256 j), and _mm_madd_epi16 with the
+// pair (-dy, dx) gives -dy 256 i + dx 256 j exactly in int32.
+[[gnu::always_inline]] inline uint32_t SmallCoverageSse2(const SmallTriangle& t) {
+  const __m128i low16 = _mm_set1_epi32(0xFFFF);
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i xs = _mm_setr_epi32(t.x[0], t.x[1], t.x[2], 0);
+  const __m128i ys = _mm_setr_epi32(t.y[0], t.y[1], t.y[2], 0);
+  const __m128i ax = _mm_shuffle_epi32(xs, _MM_SHUFFLE(3, 0, 2, 1));  // x1 x2 x0
+  const __m128i ay = _mm_shuffle_epi32(ys, _MM_SHUFFLE(3, 0, 2, 1));
+  const __m128i dx = _mm_sub_epi32(_mm_shuffle_epi32(xs, _MM_SHUFFLE(3, 1, 0, 2)), ax);
+  const __m128i dy = _mm_sub_epi32(_mm_shuffle_epi32(ys, _MM_SHUFFLE(3, 1, 0, 2)), ay);
+  const __m128i neg_dx = _mm_sub_epi32(zero, dx);
+  const __m128i neg_dy = _mm_sub_epi32(zero, dy);
+  const __m128i start = _mm_or_si128(_mm_and_si128(ax, low16), _mm_slli_epi32(ay, 16));
+  const __m128i normal = _mm_or_si128(_mm_and_si128(dy, low16), _mm_slli_epi32(neg_dx, 16));
+  // Top or left edge: dy < 0, or dy == 0 and dx > 0 (all ones where so); bias = 1 + that.
+  const __m128i top_left = _mm_or_si128(
+      _mm_cmplt_epi32(dy, zero), _mm_and_si128(_mm_cmpeq_epi32(dy, zero), _mm_cmpgt_epi32(dx, zero)));
+  const __m128i at_origin = _mm_sub_epi32(
+      _mm_sub_epi32(_mm_madd_epi16(start, normal), _mm_set1_epi32(1)), top_left);
+  const __m128i direction = _mm_or_si128(_mm_and_si128(neg_dy, low16), _mm_slli_epi32(dx, 16));
+
   constexpr int16_t s = kSmallSubpixel;
   const __m128i offsets[4] = {
       _mm_setr_epi16(0, 0, s, 0, 2 * s, 0, 3 * s, 0),
@@ -230,17 +268,18 @@ inline uint32_t SmallCoverageSse2(const SmallTriangle& t) {
       _mm_setr_epi16(0, 2 * s, s, 2 * s, 2 * s, 2 * s, 3 * s, 2 * s),
       _mm_setr_epi16(0, 3 * s, s, 3 * s, 2 * s, 3 * s, 3 * s, 3 * s),
   };
-  __m128i outside[4] = {_mm_setzero_si128(), _mm_setzero_si128(), _mm_setzero_si128(),
-                        _mm_setzero_si128()};
-  for (int k = 0; k < 3; ++k) {
-    const SmallEdge e = SmallEdgeOf(t, k);
-    const uint32_t pair = (static_cast<uint32_t>(static_cast<uint16_t>(e.dx)) << 16) |
-                          static_cast<uint16_t>(-e.dy);
-    const __m128i direction = _mm_set1_epi32(static_cast<int32_t>(pair));
-    const __m128i origin = _mm_set1_epi32(e.at_origin);
-    for (int j = 0; j < 4; ++j) {
+  const __m128i direction_of[3] = {_mm_shuffle_epi32(direction, 0x00),
+                                   _mm_shuffle_epi32(direction, 0x55),
+                                   _mm_shuffle_epi32(direction, 0xAA)};
+  const __m128i origin_of[3] = {_mm_shuffle_epi32(at_origin, 0x00),
+                                _mm_shuffle_epi32(at_origin, 0x55),
+                                _mm_shuffle_epi32(at_origin, 0xAA)};
+  __m128i outside[4];
+  for (int j = 0; j < 4; ++j) {
+    outside[j] = _mm_add_epi32(_mm_madd_epi16(offsets[j], direction_of[0]), origin_of[0]);
+    for (int k = 1; k < 3; ++k) {
       outside[j] = _mm_or_si128(
-          outside[j], _mm_add_epi32(_mm_madd_epi16(offsets[j], direction), origin));
+          outside[j], _mm_add_epi32(_mm_madd_epi16(offsets[j], direction_of[k]), origin_of[k]));
     }
   }
   // Signed saturating packs keep each lane's sign: byte 4 j + i is negative where the centre is
@@ -252,7 +291,7 @@ inline uint32_t SmallCoverageSse2(const SmallTriangle& t) {
 }
 #endif
 
-inline uint32_t SmallCoverage(const SmallTriangle& t) {
+[[gnu::always_inline]] inline uint32_t SmallCoverage(const SmallTriangle& t) {
 #if defined(__SSE2__)
   return SmallCoverageSse2(t);
 #else

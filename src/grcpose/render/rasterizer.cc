@@ -203,7 +203,7 @@ inline bool IsSmall(const ScreenTriangle& t) {
 }
 
 // The covered-centre mask of a small triangle (bit 4 j + i: centre (px_lo + i, py_lo + j)).
-inline uint32_t SmallTriangleCoverage(const ScreenTriangle& t) {
+[[gnu::always_inline]] inline uint32_t SmallTriangleCoverage(const ScreenTriangle& t) {
   const int64_t cx0 = t.px_lo * kSubpixel + kHalfPixel, cy0 = t.py_lo * kSubpixel + kHalfPixel;
   const render_detail::SmallTriangle relative{
       {static_cast<int32_t>(t.x0 - cx0), static_cast<int32_t>(t.x1 - cx0),
@@ -524,6 +524,22 @@ Scratch& ThreadScratch() {
   return scratch;
 }
 
+// The first face with a vertex index outside [0, vertices), or -1: one pass the compiler
+// vectorizes, so that the face loops need no check of their own.
+int64_t FirstFaceWithIndexOutOfRange(const Mesh& mesh) {
+  static_assert(sizeof(Eigen::Vector3i) == 3 * sizeof(int32_t), "faces are packed index triples");
+  const uint32_t nv = static_cast<uint32_t>(mesh.vertices.size());
+  const int32_t* indices = reinterpret_cast<const int32_t*>(mesh.faces.data());
+  const size_t n = 3 * mesh.faces.size();
+  uint32_t any_bad = 0;
+  for (size_t i = 0; i < n; ++i) any_bad |= static_cast<uint32_t>(indices[i]) >= nv ? 1u : 0u;
+  if (any_bad == 0) return -1;
+  for (size_t i = 0; i < n; ++i) {
+    if (static_cast<uint32_t>(indices[i]) >= nv) return static_cast<int64_t>(i / 3);
+  }
+  return -1;
+}
+
 inline bool PoseUsable(const Sim3d& pose) {
   return pose.AllFinite() && pose.scale > 0;
 }
@@ -559,6 +575,10 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     }
     if (!mesh.vertex_colors.empty() && mesh.vertex_colors.size() != nv) {
       throw InputError(what, "vertex_colors must be empty or one per vertex");
+    }
+    if (const int64_t f = FirstFaceWithIndexOutOfRange(mesh); f >= 0) {
+      throw InputError(what, "face " + std::to_string(f) + " has a vertex index outside [0, " +
+                                 std::to_string(nv) + ")");
     }
     ItemSetup& s = setups[k];
     s.mesh = &mesh;
@@ -611,13 +631,13 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
     const size_t nv = mesh.vertices.size();
     static_assert(sizeof(Vec3) == 3 * sizeof(double), "camera-frame vertices are packed xyz");
-    const double min_z = render_detail::TransformAndProject(
+    const render_detail::ProjectionSummary projected = render_detail::TransformAndProject(
         projection, mesh.vertices.data(), nv, reinterpret_cast<double*>(points), screen);
     target.cull_back_faces = options.cull_back_faces;
     if (options.closed_surfaces && !options.cull_back_faces) {
       // The camera centre lies outside the vertex bounds for certain when every vertex is in
       // front of it (the usual case); otherwise the whole box decides.
-      bool camera_outside = min_z > 0;
+      bool camera_outside = projected.min_z > 0;
       if (!camera_outside) {
         Eigen::AlignedBox3d bounds_in_cam;
         for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
@@ -625,7 +645,7 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
       }
       target.cull_back_faces = camera_outside;
     }
-    const uint32_t nv32 = static_cast<uint32_t>(nv);
+    const bool may_clip = projected.any_needs_clipping;
     PixelPlane* planes = scratch.planes.data() + s.face_begin;
     if (scratch.covered_small.size() < mesh.faces.size()) {
       scratch.covered_small.resize(mesh.faces.size());
@@ -634,15 +654,11 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     size_t num_covered_small = 0;
     for (size_t f = 0; f < mesh.faces.size(); ++f) {
       const Eigen::Vector3i& face = mesh.faces[f];
-      if (static_cast<uint32_t>(face[0]) >= nv32 || static_cast<uint32_t>(face[1]) >= nv32 ||
-          static_cast<uint32_t>(face[2]) >= nv32) {
-        throw InputError("render item " + std::to_string(k) + " mesh",
-                         "face " + std::to_string(f) + " has a vertex index outside [0, " +
-                             std::to_string(nv) + ")");
-      }
       const ScreenVertex a = screen[face[0]], b = screen[face[1]], c = screen[face[2]];
       const int32_t id = static_cast<int32_t>(s.face_begin + static_cast<int64_t>(f));
-      if (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping) {
+      // (The loop is unswitched on may_clip: most renders need no clipping at all.)
+      if (!may_clip ||
+          (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping)) {
         ScreenTriangle triangle;
         if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
         if (IsSmall(triangle)) {
