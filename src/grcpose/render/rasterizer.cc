@@ -15,10 +15,12 @@
 // Design (one render, single-threaded, deterministic):
 //  1. Every item's vertices are transformed once into a reused camera-frame buffer and projected;
 //     projections are snapped to a 1/256-pixel grid.
-//  2. Visibility pass: each triangle is scanned over its pixel bounding box with integer
-//     (exact) edge functions and the top-left rule, testing pixel centres (x + 0.5, y + 0.5).
-//     The z-test compares 1/z, which is affine in image coordinates (perspective-correct).
-//     The pass writes only 1/z and the winning face's global index.
+//  2. Visibility pass: each triangle is tested over its pixel bounding box with integer
+//     (exact) edge functions and the top-left rule, at pixel centres (x + 0.5, y + 0.5). Larger
+//     triangles are scanned row by row at once; a triangle spanning under 4 px gets its covered
+//     centres as one mask (raster_kernels.h) and, if it covers any, is queued and written after
+//     the item's other faces. The z-test compares 1/z, which is affine in image coordinates
+//     (perspective-correct). The pass writes only 1/z and the winning face's global index.
 //  3. Resolve pass: depth (the reciprocal of the stored 1/z) and a single item's mask are
 //     written in vectorized passes over the z-buffer. For each covered pixel, the other requested
 //     outputs are computed from the winning face by intersecting the pixel's viewing ray with
@@ -194,7 +196,7 @@ std::array<EdgeFunction, 3> EdgesOf(const ScreenTriangle& t) {
 }
 
 // Triangles spanning less than 4 px each way (almost every face of a dense mesh in a hypothesis
-// crop) get their covered centres as one 16-bit mask (small_triangle_coverage.h: the same exact
+// crop) get their covered centres as one 16-bit mask (raster_kernels.h: the same exact
 // edge functions as the row scan, all 16 centres of the box at once) and visit only those.
 static_assert(kSubpixelBits == render_detail::kSmallSubpixelBits);
 
