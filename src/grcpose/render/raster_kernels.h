@@ -20,6 +20,11 @@
 
 namespace grcpose::render_detail {
 
+// Fixed-point image coordinates in 1/256 pixel (the rasterizer's one grid): pixel centre (x, y)
+// sits at (256 x + 128, 256 y + 128).
+constexpr int kSubpixelBits = 8;
+constexpr int32_t kSubpixel = int32_t{1} << kSubpixelBits;
+
 // ---- Vertices ----------------------------------------------------------------------------
 
 // Snapped projection of a vertex in 1/256 pixel (|coordinates| <= 2^28 + 1 fit int32). x ==
@@ -34,7 +39,7 @@ constexpr double kGuardPx = 1048576.0;
 
 // floor(256 u + 0.5) for |u| <= 1.5 kGuardPx: truncation, corrected below zero.
 inline int64_t SnapToSubpixel(double u) {
-  const double scaled = u * 256.0 + 0.5;
+  const double scaled = u * kSubpixel + 0.5;
   const int64_t t = static_cast<int64_t>(scaled);
   return static_cast<double>(t) > scaled ? t - 1 : t;
 }
@@ -107,7 +112,7 @@ inline ProjectionSummary TransformAndProjectSse2(const VertexProjection& p,
   const __m128d max_finite = _mm_set1_pd(std::numeric_limits<double>::max());
   const __m128d guard = _mm_set1_pd(kGuardPx);
   const __m128d abs_mask = _mm_castsi128_pd(_mm_set1_epi64x(INT64_MAX));
-  const __m128d one = _mm_set1_pd(1.0), scale = _mm_set1_pd(256.0), half = _mm_set1_pd(0.5);
+  const __m128d one = _mm_set1_pd(1.0), scale = _mm_set1_pd(kSubpixel), half = _mm_set1_pd(0.5);
   const __m128i clipped = _mm_setr_epi32(kNeedsClipping, 0, kNeedsClipping, 0);
   __m128d min_z = _mm_set1_pd(std::numeric_limits<double>::infinity());
   __m128d all_usable = _mm_castsi128_pd(_mm_set1_epi32(-1));
@@ -177,14 +182,11 @@ inline ProjectionSummary TransformAndProject(const VertexProjection& p, const Ei
 
 // ---- Small triangles ---------------------------------------------------------------------
 
-// Snapped coordinates are in 1/256 pixel; pixel centre (x, y) sits at (256 x + 128, 256 y + 128).
-constexpr int kSmallSubpixelBits = 8;
-constexpr int32_t kSmallSubpixel = int32_t{1} << kSmallSubpixelBits;
 // A triangle qualifies when its vertices span less than this in x and in y: its box then holds at
 // most 4 x 4 centres, and (the box being non-empty) every vertex lies within 4 px of the box's
 // first centre. That bounds edge directions and centre offsets to int16 and edge values below
 // 2^23: exact in int32.
-constexpr int32_t kSmallMaxExtent = 4 * kSmallSubpixel;
+constexpr int32_t kSmallMaxExtent = 4 * kSubpixel;
 
 // A positively oriented triangle (inside: all three edge functions >= 0) with vertices given
 // relative to the first centre of its box, (256 px_lo + 128, 256 py_lo + 128), and the box's size
@@ -227,7 +229,7 @@ inline uint32_t SmallCoverageScalar(const SmallTriangle& t) {
     for (int i = 0; i < t.box_w; ++i) {
       bool inside = true;
       for (const SmallEdge& e : edges) {
-        inside = inside && e.at_origin + kSmallSubpixel * (e.dx * j - e.dy * i) >= 0;
+        inside = inside && e.at_origin + kSubpixel * (e.dx * j - e.dy * i) >= 0;
       }
       if (inside) covered |= 1u << (4 * j + i);
     }
@@ -261,7 +263,7 @@ inline uint32_t SmallCoverageScalar(const SmallTriangle& t) {
       _mm_sub_epi32(_mm_madd_epi16(start, normal), _mm_set1_epi32(1)), top_left);
   const __m128i direction = _mm_or_si128(_mm_and_si128(neg_dy, low16), _mm_slli_epi32(dx, 16));
 
-  constexpr int16_t s = kSmallSubpixel;
+  constexpr int16_t s = kSubpixel;
   const __m128i offsets[4] = {
       _mm_setr_epi16(0, 0, s, 0, 2 * s, 0, 3 * s, 0),
       _mm_setr_epi16(0, s, s, s, 2 * s, s, 3 * s, s),

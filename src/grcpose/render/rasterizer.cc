@@ -45,8 +45,8 @@ namespace {
 // Fixed-point image coordinates in 1/256 pixel. Snapping every projected vertex to this grid
 // makes the edge functions exact integers, so the top-left rule is exact: a pixel centre on an
 // edge shared by two triangles belongs to exactly one of them (no cracks, no double coverage).
-constexpr int kSubpixelBits = 8;
-constexpr int64_t kSubpixel = int64_t{1} << kSubpixelBits;
+using render_detail::kSubpixelBits;
+constexpr int64_t kSubpixel = render_detail::kSubpixel;
 constexpr int64_t kHalfPixel = kSubpixel / 2;
 // The guard band (render_detail::kGuardPx, 2^20 px; vertices beyond it are clipped in camera
 // space) bounds fixed-point coordinates by 2^28 and edge-function products by 2^59 (exact in
@@ -198,8 +198,6 @@ std::array<EdgeFunction, 3> EdgesOf(const ScreenTriangle& t) {
 // Triangles spanning less than 4 px each way (almost every face of a dense mesh in a hypothesis
 // crop) get their covered centres as one 16-bit mask (raster_kernels.h: the same exact
 // edge functions as the row scan, all 16 centres of the box at once) and visit only those.
-static_assert(kSubpixelBits == render_detail::kSmallSubpixelBits);
-
 inline bool IsSmall(const ScreenTriangle& t) {
   return t.extent_x < render_detail::kSmallMaxExtent && t.extent_y < render_detail::kSmallMaxExtent;
 }
@@ -700,10 +698,11 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   const bool want_mask = (outputs & kRenderMask) != 0;
   const bool want_coords = (outputs & kRenderObjectCoords) != 0;
   const bool want_face_id = (outputs & kRenderFaceId) != 0;
+  const bool one_item = items.size() == 1;
   // Depth, and the mask of a single item, are written at every pixel below.
   if (want_depth) buffers.depth.create(height, width, CV_32F);
   if (want_mask) {
-    if (items.size() == 1) {
+    if (one_item) {
       buffers.mask.create(height, width, CV_8U);
     } else {
       buffers.mask = cv::Mat::zeros(height, width, CV_8U);
@@ -741,7 +740,6 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
       depth[i] = covered ? 1.0f / divisor : 0.0f;
     }
   }
-  const bool one_item = items.size() == 1;
   if (want_mask && one_item) {
     uint8_t* mask = buffers.mask.ptr<uint8_t>();
     const uint8_t id = setups[0].id;
