@@ -60,5 +60,55 @@ expect_error "missing.csv" "" -- eval --dataset "$D" --results "$W/missing.csv"
 expect_error "" "" -- synth --out "$W/s2" --scenes 0
 cp -r "$D" "$W/broken"
 printf 'not a png' > "$W/broken/test/000000/rgb/000002.png"
-expect_error "000002.png" "$W/y.csv" -- track --dataset "$W/broken" --scene 0 --out "$W/y.csv"
+expect_error "000002.png" "$W/y.csv" -- track --dataset "$W/broken" --scene 0 --on-bad-frame fail --out "$W/y.csv"
+
+# Bad frames in the middle of a sequence: a truncated RGB, a missing depth, an 8-bit depth, a
+# wrong-size mask and an invalid K. Skipped with a warning each; every other frame has a row.
+B=$W/bad_frames
+"$G" synth --out "$B" --seed 5 --scenes 1 --frames 16 --width 320 --height 240 > /dev/null \
+  || fail "synth (bad frames) failed"
+S=$B/test/000000
+"$G" track --dataset "$B" --scene 0 --out "$W/clean.csv" --diagnostics "$W/clean.json" > /dev/null 2>&1 \
+  || fail "track of the undamaged sequence failed"
+python3 - "$S" <<'PY' || fail "could not damage the frames"
+import json, struct, sys, zlib
+s = sys.argv[1]
+def grey8_png(path, w, h):
+    raw = b"".join(b"\x00" + bytes([128]) * w for _ in range(h))
+    chunk = lambda t, d: struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d))
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
+                + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+data = open(f"{s}/rgb/000003.png", "rb").read()
+open(f"{s}/rgb/000003.png", "wb").write(data[: len(data) // 3])
+import os
+os.remove(f"{s}/depth/000005.png")
+grey8_png(f"{s}/depth/000007.png", 320, 240)
+grey8_png(f"{s}/mask_visib/000009_000000.png", 100, 80)
+cams = json.load(open(f"{s}/scene_camera.json"))
+cams["11"]["cam_K"][0] = None
+json.dump(cams, open(f"{s}/scene_camera.json", "w"))
+PY
+"$G" track --dataset "$B" --scene 0 --max-bad-fraction 0.4 --out "$W/bf.csv" \
+  --diagnostics "$W/bf.json" > /dev/null 2> "$W/bf.err" || fail "track with bad frames failed: $(cat "$W/bf.err")"
+[ "$(grep -c 'warning: skipping frame' "$W/bf.err")" -eq 5 ] || fail "expected 5 skip warnings: $(cat "$W/bf.err")"
+grep -q 'skipped 5 bad frame' "$W/bf.err" || fail "no summary line of skipped frames"
+for f in 000003.png 000005.png 000007.png 000009_000000.png "im_id 11"; do
+  grep -q "$f" "$W/bf.err" || fail "no warning names $f"
+done
+python3 - "$W/bf.csv" "$W/bf.json" "$W/clean.json" <<'PY' || fail "results with bad frames are wrong"
+import json, math, sys
+rows = [l.strip().split(",") for l in open(sys.argv[1]).readlines()[1:]]
+ims = sorted(int(r[1]) for r in rows)
+assert ims == [0, 1, 2, 4, 6, 8, 10, 12, 13, 14, 15], ims
+for r in rows:
+    assert all(math.isfinite(float(v)) for f in r[3:] for v in f.split()), r
+frames = json.load(open(sys.argv[2]))[0]["frames"]
+assert sorted(f["im_id"] for f in frames if f.get("skipped")) == [3, 5, 7, 9, 11]
+clean = json.load(open(sys.argv[3]))[0]["frames"]
+resets, clean_resets = sum(bool(f.get("reset")) for f in frames), sum(f["reset"] for f in clean)
+assert resets <= clean_resets + 1, f"reset storm around skipped frames: {resets} vs {clean_resets}"
+PY
+expect_error "000003.png" "$W/bf2.csv" -- track --dataset "$B" --scene 0 --on-bad-frame fail --out "$W/bf2.csv"
+expect_error "more than 25%" "$W/bf3.csv" -- track --dataset "$B" --scene 0 --out "$W/bf3.csv"
 echo "cli_test: all checks passed"

@@ -137,6 +137,24 @@ class SceneCameraMalformed : public ::testing::Test {
 
 constexpr std::string_view kGoodK = "[500, 0, 320, 0, 500, 240, 0, 0, 1]";
 
+TEST_F(SceneCameraMalformed, InvalidFramesAreRecordedWhenAsked) {
+  WriteRaw(path_, std::string(R"({"0": {"cam_K": )") + std::string(kGoodK) +
+                      R"(, "depth_scale": 1.0}, "1": {"cam_K": [null, 0, 320, 0, 500, 240, 0, 0, 1],)"
+                      R"( "depth_scale": 1.0}, "2": {"cam_K": )" + std::string(kGoodK) +
+                      R"(, "depth_scale": -1.0}})");
+  EXPECT_TRUE(ThrowsInputError([&] { ReadSceneCamera(path_); }, path_, {"im_id 1"}));
+  std::map<int, std::string> invalid;
+  const SceneCameras cameras = ReadSceneCamera(path_, &invalid);
+  ASSERT_EQ(cameras.size(), 1u);
+  EXPECT_EQ(cameras.begin()->first, 0);
+  ASSERT_EQ(invalid.size(), 2u);
+  EXPECT_NE(invalid.at(1).find("im_id 1: cam_K"), std::string::npos) << invalid.at(1);
+  EXPECT_NE(invalid.at(2).find("depth_scale"), std::string::npos) << invalid.at(2);
+  // The file's structure must still be valid.
+  WriteRaw(path_, "[1, 2]");
+  EXPECT_TRUE(ThrowsInputError([&] { ReadSceneCamera(path_, &invalid); }, path_, {"im_id"}));
+}
+
 TEST_F(SceneCameraMalformed, MissingFile) {
   EXPECT_TRUE(ThrowsInputError([&] { ReadSceneCamera(path_); }, path_, {"file not found"}));
 }

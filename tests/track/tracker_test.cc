@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/template_bank.h"
@@ -79,6 +80,50 @@ TEST_P(TrackerTest, SurvivesFullOcclusionAndReacquiresWithinThreeFrames) {
     EXPECT_LT(error_deg(t), rot_tol_deg) << "frame " << t;
     EXPECT_LT(error_m(t), trans_tol) << "frame " << t;
     EXPECT_GT(steps[t].confidence, 0.1) << "frame " << t;
+  }
+  const SequenceResult seq = tracker.Finish();
+  ASSERT_EQ(seq.smoothed.size(), steps.size());
+  for (size_t t = 0; t < seq.smoothed.size(); ++t) {
+    EXPECT_TRUE(seq.smoothed[t].AllFinite());
+    EXPECT_TRUE(seq.viterbi[t].AllFinite());
+  }
+}
+
+// A frame that cannot be read (here: NaN in K, which Step() rejects) is skipped: the posterior
+// is transported, the frames around it are tracked as well as without it, and nothing resets.
+TEST_P(TrackerTest, SkippedFramesCostOnlyThemselves) {
+  TrackerOptions options;
+  options.frame.top_k = 24;
+  Tracker tracker(options, object_, bank_, extractor_);
+  const PinholeCamera camera = testing::TestCamera();
+  const std::set<int> bad = {4, 7, 8};
+  std::vector<StepResult> steps;
+  for (int t = 0; t < 12; ++t) {
+    FrameInput frame = testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam());
+    if (bad.count(t) > 0) {
+      frame.camera.fx = std::nan("");
+      ASSERT_THROW(tracker.Step(frame), InputError);
+      steps.push_back(tracker.SkipFrame(t));
+      EXPECT_TRUE(steps.back().skipped);
+      EXPECT_FALSE(steps.back().visible);
+      EXPECT_LE(steps.back().confidence, 0.05);
+    } else {
+      steps.push_back(tracker.Step(frame));
+    }
+    const StepResult& s = steps.back();
+    ASSERT_TRUE(s.cam_from_obj.AllFinite()) << "frame " << t;
+    ASSERT_TRUE(std::isfinite(s.confidence)) << "frame " << t;
+    EXPECT_FALSE(s.reset) << "frame " << t;
+  }
+  const Sim3d obj_from_mesh = object_.obj_from_mesh;
+  const bool rgb_only = GetParam() == DepthKind::kNone;
+  for (int t = 1; t < 12; ++t) {
+    if (bad.count(t) > 0) continue;
+    const Sim3d truth = PoseAt(t) * obj_from_mesh.Inverse();
+    EXPECT_LT(RotationDistance(steps[t].cam_from_obj, truth) * 180 / M_PI, rgb_only ? 16.0 : 12.0)
+        << "frame " << t;
+    EXPECT_LT(TranslationDistance(steps[t].cam_from_obj, truth), rgb_only ? 0.04 : 0.015)
+        << "frame " << t;
   }
   const SequenceResult seq = tracker.Finish();
   ASSERT_EQ(seq.smoothed.size(), steps.size());

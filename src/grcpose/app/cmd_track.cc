@@ -60,6 +60,15 @@ void AddTrackCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads: whole tracks in parallel, the rest over each frame's candidates")->default_val(1);
   cmd->add_option("--seed", options->seed, "Seed of every random choice")->default_val(0);
+  auto on_bad_frame = std::make_shared<std::string>("skip");
+  cmd->add_option("--on-bad-frame", *on_bad_frame,
+                  "A frame whose image, depth, mask or camera cannot be read: skip (warn, no row "
+                  "for it, tracked as a frame without observation) | fail (exit 2)")
+      ->check(CLI::IsMember({"skip", "fail"}))
+      ->default_val("skip");
+  cmd->add_option("--max-bad-fraction", options->max_bad_fraction,
+                  "A track with more than this fraction of bad frames fails (exit 2)")
+      ->capture_default_str();
   cmd->callback([=] {
     TrackJobOptions job = *options;
     job.depth = *depth == "measured" ? DepthKind::kMeasured
@@ -70,7 +79,16 @@ void AddTrackCommand(CLI::App& app) {
                                    : OutputMode::kViterbi;
     // Paper: K = 64 with a generated mesh, 128 with metric CAD.
     job.tracker.frame.top_k = *top_k > 0 ? *top_k : (job.mesh ? 64 : 128);
+    job.on_bad_frame = *on_bad_frame == "fail" ? BadFramePolicy::kFail : BadFramePolicy::kSkip;
     const TrackJobSummary s = RunTrackJob(job);
+    if (!s.bad_frames.empty()) {
+      fmt::print(stderr, "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",
+                 s.bad_frames.size(), s.frames);
+      for (const BadFrame& b : s.bad_frames) {
+        fmt::print(stderr, " {}/{}/{}", b.scene_id, b.obj_id, b.im_id);
+      }
+      fmt::print(stderr, " (scene/object/im_id)\n");
+    }
     fmt::print("tracked {} track(s), {} frames in {:.1f} s ({:.1f} frames/s); results: {}\n", s.tracks,
                s.frames, s.seconds, s.seconds > 0 ? s.frames / s.seconds : 0.0, job.out.string());
   });

@@ -90,8 +90,12 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
   for (const int scene_id : ParseScenes(options.scenes, paths)) {
     const fs::path scene_dir = paths.SceneDir(scene_id);
     if (!fs::is_directory(scene_dir)) throw InputError(scene_dir, "scene folder not found");
-    auto cameras = std::make_shared<SceneCameras>(ReadSceneCamera(scene_dir / "scene_camera.json"));
-    if (cameras->empty()) throw InputError(scene_dir / "scene_camera.json", "no frames");
+    // A frame whose camera entry is invalid is kept in the sequence: reading it fails (and it
+    // is skipped or fails the run, as --on-bad-frame says), not the whole scene.
+    auto invalid_cameras = std::make_shared<std::map<int, std::string>>();
+    auto cameras = std::make_shared<SceneCameras>(
+        ReadSceneCamera(scene_dir / "scene_camera.json", invalid_cameras.get()));
+    if (cameras->empty()) throw InputError(scene_dir / "scene_camera.json", "no valid frames");
     auto gt = std::make_shared<SceneGt>();
     if (fs::exists(scene_dir / "scene_gt.json")) *gt = ReadSceneGt(scene_dir / "scene_gt.json");
     else if (!options.masks_dir) {
@@ -114,8 +118,10 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
       obj_ids.assign(ids.begin(), ids.end());
     }
     if (obj_ids.empty()) throw InputError(scene_dir, "no object to track (give --obj-id)");
-    std::vector<int> im_ids;
-    for (const auto& [im, cam] : *cameras) im_ids.push_back(im);
+    std::set<int> all_im_ids;
+    for (const auto& [im, cam] : *cameras) all_im_ids.insert(im);
+    for (const auto& [im, why] : *invalid_cameras) all_im_ids.insert(im);
+    const std::vector<int> im_ids(all_im_ids.begin(), all_im_ids.end());
 
     for (const int obj_id : obj_ids) {
       TrackSource src;
@@ -140,6 +146,9 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
       const auto masks_dir = options.masks_dir;
       src.load = [=](size_t k) {
         const int im = im_ids[k];
+        if (const auto bad = invalid_cameras->find(im); bad != invalid_cameras->end()) {
+          throw InputError(scene_dir / "scene_camera.json", bad->second);
+        }
         const BopCamera& cam = cameras->at(im);
         FrameInput f;
         f.frame_index = im;
@@ -289,12 +298,45 @@ struct TrackOutput {
   double diameter_m = 0;
   std::map<OutputMode, std::vector<PoseEstimate>> mode_rows;  // with all_modes only
   nlohmann::json diagnostics = nlohmann::json::array();
+  std::vector<BadFrame> bad_frames;
   double seconds = 0;
   int frames = 0;
 };
 
+// Frame k of a track, or nullopt when its inputs cannot be read or are invalid and the policy
+// is to skip (the frame is then recorded in `bad_frames` and reported through `on_bad_frame`).
+std::optional<FrameInput> ReadFrame(const TrackJobOptions& options, const TrackSource& src,
+                                    size_t k, std::vector<BadFrame>& bad_frames,
+                                    const std::function<void(const BadFrame&)>& on_bad_frame) {
+  std::string reason;
+  try {
+    FrameInput frame = src.load(k);
+    const std::string why = ValidateFrame(frame);
+    if (why.empty()) return frame;
+    throw InputError(fmt::format("scene {} im_id {}", src.scene_id, src.im_ids[k]), why);
+  } catch (const InputError& e) {
+    if (options.on_bad_frame == BadFramePolicy::kFail) throw;
+    reason = e.what();
+  } catch (const std::bad_alloc&) {
+    if (options.on_bad_frame == BadFramePolicy::kFail) throw;
+    reason = fmt::format("im_id {}: out of memory while reading the frame", src.im_ids[k]);
+  }
+  bad_frames.push_back({src.scene_id, src.obj_id, src.im_ids[k], reason});
+  on_bad_frame(bad_frames.back());
+  // Too many bad frames: the input is broken, not a frame of it.
+  const size_t limit = static_cast<size_t>(options.max_bad_fraction * src.im_ids.size());
+  if (bad_frames.size() > limit) {
+    throw InputError(options.dataset, fmt::format("scene {} object {}: more than {:.0f}% of the {} frames are bad "
+                                 "(--max-bad-fraction {}); last: {}",
+                                 src.scene_id, src.obj_id, 100 * options.max_bad_fraction,
+                                 src.im_ids.size(), options.max_bad_fraction, reason));
+  }
+  return std::nullopt;
+}
+
 TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
-                        const std::function<void()>& on_frame) {
+                        const std::function<void()>& on_frame,
+                        const std::function<void(const BadFrame&)>& on_bad_frame) {
   // Onboarding: the metric model is converted to metres first; a generated mesh keeps its units
   // (scale estimated from scene geometry), unless RGB-only, where the scale prior applies.
   Mesh mesh = LoadMesh(src.mesh_path);
@@ -338,8 +380,19 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   std::vector<std::pair<Sim3d, double>> poses(src.im_ids.size());
   std::vector<char> has_pose(src.im_ids.size(), 0);
   std::vector<PinholeCamera> cameras(src.im_ids.size());
+  std::vector<char> skipped(src.im_ids.size(), 0);
   for (size_t k = 0; k < src.im_ids.size(); ++k) {
-    const FrameInput frame = src.load(k);
+    std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
+    if (!read) {
+      skipped[k] = 1;
+      if (!options.framewise) tracker.SkipFrame(src.im_ids[k]);
+      out.diagnostics.push_back({{"im_id", src.im_ids[k]},
+                                 {"skipped", true},
+                                 {"reason", out.bad_frames.back().reason}});
+      on_frame();
+      continue;
+    }
+    const FrameInput& frame = *read;
     cameras[k] = frame.camera;
     if (options.framewise) {
       const auto t0 = std::chrono::steady_clock::now();
@@ -386,7 +439,7 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
       p.resize(src.im_ids.size());
       h.assign(src.im_ids.size(), 0);
       for (size_t k = 0; k < src.im_ids.size(); ++k) {
-        if (!seq.has_pose[k]) continue;
+        if (!seq.has_pose[k] || skipped[k]) continue;
         p[k] = mode == OutputMode::kSmooth
                    ? std::make_pair(seq.smoothed[k], seq.smoothed_confidence[k])
                    : std::make_pair(seq.viterbi[k], seq.viterbi_confidence[k]);
@@ -442,6 +495,9 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
 TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (const std::string e = options.tracker.Validate(); !e.empty()) throw OptionsError(e);
   if (options.threads < 1) throw OptionsError("--threads must be >= 1");
+  if (!(options.max_bad_fraction >= 0 && options.max_bad_fraction <= 1)) {
+    throw OptionsError("--max-bad-fraction must be in [0, 1]");
+  }
   if (options.object_diameter_m && !(*options.object_diameter_m > 0)) {
     throw OptionsError("--object-diameter must be a positive number of metres");
   }
@@ -473,6 +529,11 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     std::lock_guard<std::mutex> lock(progress_mutex);
     progress.Update(d);
   };
+  auto on_bad_frame = [&](const BadFrame& bad) {
+    std::lock_guard<std::mutex> lock(progress_mutex);
+    fmt::print(stderr, "grcpose: warning: skipping frame {} of scene {} object {}: {}\n", bad.im_id,
+               bad.scene_id, bad.obj_id, bad.reason);
+  };
 
   // Threads go to whole tracks first; what is left works inside each frame (over candidates).
   const int track_threads = std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
@@ -485,7 +546,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   auto worker = [&] {
     for (size_t i = next++; i < sources.size(); i = next++) {
       try {
-        outputs[i] = RunOneTrack(job, sources[i], on_frame);
+        outputs[i] = RunOneTrack(job, sources[i], on_frame, on_bad_frame);
       } catch (...) {
         errors[i] = std::current_exception();
       }
@@ -528,6 +589,8 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     summary.frames += outputs[i].frames;
     summary.seconds += outputs[i].seconds;
     rows.insert(rows.end(), outputs[i].rows.begin(), outputs[i].rows.end());
+    summary.bad_frames.insert(summary.bad_frames.end(), outputs[i].bad_frames.begin(),
+                              outputs[i].bad_frames.end());
     diagnostics.push_back({{"scene_id", sources[i].scene_id}, {"obj_id", sources[i].obj_id},
                            {"frames", outputs[i].diagnostics}});
   }

@@ -12,6 +12,18 @@ namespace grcpose::app {
 
 enum class OutputMode { kCausal, kSmooth, kViterbi };
 
+// What a frame whose inputs cannot be read does to the run (--on-bad-frame).
+enum class BadFramePolicy {
+  kSkip,  // warn, treat it as a frame without observation, write no row for it
+  kFail,  // the run fails (exit 2), as any bad input
+};
+
+// A frame that was skipped (damaged or missing image, depth or mask; invalid camera).
+struct BadFrame {
+  int scene_id = 0, obj_id = 0, im_id = 0;
+  std::string reason;  // "path: what is wrong"
+};
+
 // Everything `grcpose track` needs; filled by the CLI (and by the demo).
 struct TrackJobOptions {
   std::filesystem::path dataset;            // BOP folder or YCBInEOAT sequence folder
@@ -36,6 +48,9 @@ struct TrackJobOptions {
   int threads = 1;
   uint64_t seed = 0;
   TrackerOptions tracker;
+  BadFramePolicy on_bad_frame = BadFramePolicy::kSkip;
+  // A track with more than this fraction of bad frames fails (InputError, exit 2).
+  double max_bad_fraction = 0.25;
   bool progress = true;
 };
 
@@ -43,6 +58,7 @@ struct TrackJobSummary {
   int tracks = 0, frames = 0;
   double seconds = 0;  // tracking time summed over frames
   std::vector<PoseEstimate> rows;
+  std::vector<BadFrame> bad_frames;  // skipped frames, in (track, frame) order
 };
 
 // Runs every requested (scene, object) track, then writes the outputs, each file atomically:

@@ -176,11 +176,11 @@ class JsonWriter {
 
 }  // namespace
 
-SceneCameras ReadSceneCamera(const fs::path& path) {
+SceneCameras ReadSceneCamera(const fs::path& path, std::map<int, std::string>* invalid_frames) {
   const JsonReader r(path);
   const json root = ReadJsonFile(path);
   SceneCameras cameras;
-  r.ForEachId(root, "im_id", "cameras", &cameras, [&](const json& cam, const std::string& where) {
+  auto parse = [&](const json& cam, const std::string& where) {
     r.ExpectObject(cam, where, "a camera");
     BopCamera c;
     const std::vector<double> k = r.Numbers(r.Member(cam, "cam_K", where), 9, "cam_K", where);
@@ -198,7 +198,20 @@ SceneCameras ReadSceneCamera(const fs::path& path) {
       c.cam_from_world = cam_from_world;
     }
     return c;
+  };
+  std::vector<int> invalid_ids;
+  r.ForEachId(root, "im_id", "cameras", &cameras, [&](const json& cam, const std::string& where) {
+    if (invalid_frames == nullptr) return parse(cam, where);
+    try {
+      return parse(cam, where);
+    } catch (const InputError& e) {
+      const int im_id = std::stoi(where.substr(where.find(' ') + 1));
+      (*invalid_frames)[im_id] = e.reason();
+      invalid_ids.push_back(im_id);
+      return BopCamera{};
+    }
   });
+  for (const int im_id : invalid_ids) cameras.erase(im_id);
   return cameras;
 }
 

@@ -62,7 +62,12 @@ struct PoseEstimate {
   double time_s = -1.0;
 };
 
-SceneCameras ReadSceneCamera(const std::filesystem::path& path);
+// Throws InputError for any malformed entry; with `invalid_frames`, an entry whose values are
+// invalid (intrinsics, depth_scale, pose) is left out and its error recorded there instead
+// (the file's structure must still be valid), so one bad frame does not lose the scene.
+// The recorded error is the reason only ("im_id 5: cam_K ..."); the path is the file.
+SceneCameras ReadSceneCamera(const std::filesystem::path& path,
+                             std::map<int, std::string>* invalid_frames = nullptr);
 void WriteSceneCamera(const SceneCameras& cameras, const std::filesystem::path& path);
 SceneGt ReadSceneGt(const std::filesystem::path& path);
 void WriteSceneGt(const SceneGt& gt, const std::filesystem::path& path);

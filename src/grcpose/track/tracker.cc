@@ -73,6 +73,38 @@ void Tracker::Reset() {
   low_confidence_frames_ = 0;
 }
 
+std::vector<Sim3d> Tracker::Propagate(const Sim3d& world_motion,
+                                     const Sim3d& cam_from_world) const {
+  std::vector<Sim3d> cam_from_obj;
+  if (prev_candidates_.empty() || prev_log_q_.size() != prev_candidates_.size()) return cam_from_obj;
+  for (const int i : TopIndices(prev_log_q_, options_.num_propagated)) {
+    cam_from_obj.push_back(cam_from_world * (world_motion * prev_candidates_[i].world_from_obj));
+  }
+  return cam_from_obj;
+}
+
+std::vector<PoseCandidate> Tracker::PropagatedCandidates(const std::vector<Sim3d>& cam_from_obj,
+                                                         const Sim3d& cam_from_world) {
+  std::vector<PoseCandidate> candidates;
+  for (const Sim3d& p : cam_from_obj) {
+    PoseCandidate c;
+    c.cam_from_obj = p;
+    c.world_from_obj = cam_from_world.Inverse() * p;
+    c.source = CandidateSource::kPropagated;
+    candidates.push_back(c);
+  }
+  return candidates;
+}
+
+void Tracker::TransportMemory(int num_candidates) {
+  if (filter_.LastTransportOpen() && memory_.num_candidates() > 0 &&
+      filter_.LastTransportWeights().cols() == memory_.num_candidates()) {
+    memory_.Transport(filter_.LastTransportWeights(), num_candidates);
+  } else {
+    memory_.Initialize(num_candidates);
+  }
+}
+
 StepResult Tracker::Step(const FrameInput& frame) {
   const auto t_start = Clock::now();
   if (const std::string e = ValidateFrame(frame); !e.empty()) {
@@ -114,13 +146,7 @@ StepResult Tracker::Step(const FrameInput& frame) {
   result.ms_motion = MsSince(t0);
 
   // H_prop: previous high-posterior candidates moved by dG (identity when the edge is invalid).
-  std::vector<Sim3d> propagated;
-  if (!prev_candidates_.empty() && prev_log_q_.size() == prev_candidates_.size()) {
-    for (const int i : TopIndices(prev_log_q_, options_.num_propagated)) {
-      const Sim3d world_from_obj = motion * prev_candidates_[i].world_from_obj;
-      propagated.push_back(frame.cam_from_world * world_from_obj);
-    }
-  }
+  const std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
 
   // Per-frame estimate with the memory of the previous posterior.
   t0 = Clock::now();
@@ -151,14 +177,8 @@ StepResult Tracker::Step(const FrameInput& frame) {
     for (const CandidateResiduals& r : estimate.residuals) confidences.push_back(EmissionConfidence(r));
     observability = std::clamp(estimate.residuals[estimate.best].visible_ratio, 0.05, 1.0);
   } else {
-    for (const Sim3d& p : propagated) {
-      PoseCandidate c;
-      c.cam_from_obj = p;
-      c.world_from_obj = frame.cam_from_world.Inverse() * p;
-      c.source = CandidateSource::kPropagated;
-      candidates.push_back(c);
-      confidences.push_back(0.0);
-    }
+    candidates = PropagatedCandidates(propagated, frame.cam_from_world);
+    confidences.assign(candidates.size(), 0.0);
   }
   result.num_candidates = static_cast<int>(candidates.size());
 
@@ -173,12 +193,7 @@ StepResult Tracker::Step(const FrameInput& frame) {
   t0 = Clock::now();
   if (options_.use_memory && !log_q.empty()) {
     const int k = static_cast<int>(candidates.size());
-    if (filter_.LastTransportOpen() && memory_.num_candidates() > 0 &&
-        filter_.LastTransportWeights().cols() == memory_.num_candidates()) {
-      memory_.Transport(filter_.LastTransportWeights(), k);
-    } else {
-      memory_.Initialize(k);
-    }
+    TransportMemory(k);
     // Each candidate's memory row is updated from its own tokens only, so workers striding
     // over h never touch the same row (and the result does not depend on their number).
     const int rows = std::min(k, static_cast<int>(estimate.correspondences.size()));
@@ -261,6 +276,43 @@ StepResult Tracker::Step(const FrameInput& frame) {
   }
   previous_.valid = true;
 
+  result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
+  steps_.push_back(result);
+  return result;
+}
+
+StepResult Tracker::SkipFrame(int frame_index, const std::optional<Sim3d>& cam_from_world) {
+  const auto t_start = Clock::now();
+  StepResult result;
+  result.frame_index = frame_index;
+  result.skipped = true;
+  const Sim3d frame_cam_from_world =
+      cam_from_world.value_or(previous_.valid ? previous_.cam_from_world : Sim3d::Identity());
+  const std::vector<PoseCandidate> candidates = PropagatedCandidates(
+      Propagate(Sim3d::Identity(), frame_cam_from_world), frame_cam_from_world);
+  const std::vector<double> confidences(candidates.size(), 0.0);
+  const double diameter = object_.diameter_m * scale_estimate_.value_or(1.0);
+  FrameSlice slice = MakeFrameSlice(candidates, MotionEdge{}, 0.0, diameter);
+  const std::vector<double> log_q = filter_.Step(slice);
+  if (options_.use_memory && !log_q.empty()) TransportMemory(static_cast<int>(candidates.size()));
+  bank_rows_.Add(slice);
+  frame_cam_from_world_.push_back(frame_cam_from_world);
+  frame_confidences_.push_back(confidences);
+  result.num_candidates = static_cast<int>(candidates.size());
+  if (!log_q.empty()) {
+    const int map = MapIndex(log_q);
+    result.cam_from_obj = candidates[map].cam_from_obj;
+    result.posterior_mass = std::exp(log_q[map]);
+    result.effective_support = EffectiveSupport(log_q);
+    prev_candidates_ = candidates;
+    prev_log_q_ = log_q;
+  } else if (last_pose_) {
+    result.cam_from_obj = *last_pose_;
+  }
+  result.has_pose = !log_q.empty() || last_pose_.has_value();
+  result.framewise_cam_from_obj = result.cam_from_obj;
+  result.confidence = result.framewise_confidence = std::min(0.05, 0.5 * last_confidence_);
+  last_confidence_ = result.confidence;
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   steps_.push_back(result);
   return result;

@@ -41,6 +41,7 @@ struct StepResult {
   double effective_support = 0;     // H_eff = exp(H(q_t))
   double posterior_mass = 0;        // q_t(MAP)
   bool reset = false;               // the filter was reset this frame
+  bool skipped = false;             // no observation was read (SkipFrame): transport only
   int num_candidates = 0;
   FrameDiagnostics diagnostics;
   RelativeMotionReport motion;
@@ -65,6 +66,11 @@ class Tracker {
 
   // Causal step. Throws InputError("frame <index>", reason) for a malformed frame.
   StepResult Step(const FrameInput& frame);
+  // A frame whose inputs could not be read (damaged image, missing depth, invalid K): it counts
+  // as a frame without observation. The posterior is transported with identity motion, emission
+  // 0 and o_t = 0, as for a fully occluded frame; the next Step() estimates its motion from the
+  // last frame that was observed. `cam_from_world` defaults to that frame's.
+  StepResult SkipFrame(int frame_index, const std::optional<Sim3d>& cam_from_world = std::nullopt);
   // Offline stages over the stored candidate bank (forward-backward smoothing and Viterbi).
   SequenceResult Finish() const;
   // Explicit reset: forget the posterior, memory and previous frame (e.g. a cut in the video).
@@ -77,6 +83,13 @@ class Tracker {
     Sim3d cam_from_world;
     bool valid = false;
   };
+
+  // The top num_propagated previous candidates moved by a world-frame motion, in the camera.
+  std::vector<Sim3d> Propagate(const Sim3d& world_motion, const Sim3d& cam_from_world) const;
+  static std::vector<PoseCandidate> PropagatedCandidates(const std::vector<Sim3d>& cam_from_obj,
+                                                         const Sim3d& cam_from_world);
+  // The memory follows the filter's transport (or starts fresh when the transport is closed).
+  void TransportMemory(int num_candidates);
 
   TrackerOptions options_;
   const OnboardedObject& object_;
