@@ -49,6 +49,21 @@ PY
 python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['scores']; sys.exit(0 if abs(s['ar']-1)<1e-12 else 1)" \
   "$W/gt.json" || fail "GT as results does not give AR = 1"
 
+# Masks on the first frame only (as FoundationPose users have them): a warning says so, the
+# tracker predicts the others, and --masks-out writes the masks it used.
+mkdir -p "$W/masks1"
+cp "$D/test/000000/mask_visib/000000_000000.png" "$W/masks1/000000_000001.png"
+"$G" track --dataset "$D" --scene 0 --masks "$W/masks1" --out "$W/m1.csv" --masks-out "$W/m1_masks" \
+  > /dev/null 2> "$W/m1.err" || fail "track with a first-frame mask failed: $(cat "$W/m1.err")"
+grep -q "1 of 4 frames have a mask; the other 3 get masks predicted" "$W/m1.err" \
+  || fail "no warning about missing masks: $(cat "$W/m1.err")"
+[ "$(ls "$W/m1_masks" | wc -l)" -eq 4 ] || fail "expected 4 files in --masks-out"
+[ "$(wc -l < "$W/m1.csv")" -eq 5 ] || fail "first-frame-mask results should have 4 rows"
+ls "$W" | grep -q partial && fail "--masks-out left a staging folder behind"
+"$G" track --dataset "$D" --scene 0 --masks "$W/masks1" --masks-mode every --out "$W/m2.csv" \
+  > /dev/null 2> "$W/m2.err" || fail "track --masks-mode every failed"
+grep -q "count as 'object not visible'" "$W/m2.err" || fail "no warning for --masks-mode every"
+
 # Bad inputs.
 expect_error "not_there" "$W/x.csv" -- track --dataset "$W/not_there" --scene 0 --out "$W/x.csv"
 expect_error "not_there.ply" "$W/x.csv" -- track --dataset "$D" --scene 0 --mesh "$W/not_there.ply" --out "$W/x.csv"

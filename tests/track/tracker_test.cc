@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 #include <set>
 
 #include "grcpose/features/descriptor.h"
@@ -131,6 +132,99 @@ TEST_P(TrackerTest, SkippedFramesCostOnlyThemselves) {
     EXPECT_TRUE(seq.smoothed[t].AllFinite());
     EXPECT_TRUE(seq.viterbi[t].AllFinite());
   }
+}
+
+double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
+  const int inter = cv::countNonZero((a > 0) & (b > 0)), uni = cv::countNonZero((a > 0) | (b > 0));
+  return uni == 0 ? 1.0 : static_cast<double>(inter) / uni;
+}
+
+// Only frame 0 has a mask: the others get predicted masks, which match a static object.
+TEST_P(TrackerTest, PredictsTheMaskOfAStaticObjectFromTheFirstMask) {
+  TrackerOptions options;
+  options.frame.top_k = 24;
+  Tracker tracker(options, object_, bank_, extractor_);
+  const PinholeCamera camera = testing::TestCamera();
+  for (int t = 0; t < 6; ++t) {
+    FrameInput frame = testing::RenderTestFrame(mesh_, PoseAt(2), camera, t, GetParam());
+    const cv::Mat truth = frame.mask.clone();
+    if (t > 0) frame.mask.release();
+    const StepResult s = tracker.Step(frame);
+    EXPECT_EQ(s.mask_source, t == 0 ? MaskSource::kGiven : MaskSource::kPredicted) << t;
+    EXPECT_TRUE(s.mask_reliable) << "frame " << t;
+    EXPECT_GE(MaskIoU(s.mask, truth), 0.9) << "frame " << t;
+    EXPECT_TRUE(s.visible) << "frame " << t;
+  }
+}
+
+// Only frame 0 has a mask; the object is hidden on frames 6..9 and moves on: the predicted
+// masks say "not visible" while it is hidden and the track recovers after it reappears.
+TEST_P(TrackerTest, RecoversFromFullOcclusionWithoutGivenMasks) {
+  TrackerOptions options;
+  options.frame.top_k = 24;
+  Tracker tracker(options, object_, bank_, extractor_);
+  const PinholeCamera camera = testing::TestCamera();
+  const int occluded_from = 6, occluded_to = 10;
+  std::vector<StepResult> steps;
+  std::vector<cv::Mat> truth;
+  for (int t = 0; t < 15; ++t) {
+    FrameInput frame = testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam());
+    if (t >= occluded_from && t < occluded_to) {
+      frame.mask.setTo(0);
+      frame.bgr.setTo(cv::Scalar(40, 160, 40));
+      if (!frame.depth.empty()) frame.depth.setTo(0.25f);
+    }
+    truth.push_back(frame.mask.clone());
+    if (t > 0) frame.mask.release();
+    steps.push_back(tracker.Step(frame));
+    ASSERT_TRUE(steps.back().cam_from_obj.AllFinite()) << "frame " << t;
+  }
+  for (int t = occluded_from; t < occluded_to; ++t) {
+    EXPECT_FALSE(steps[t].visible) << "frame " << t;
+    EXPECT_FALSE(steps[t].mask_reliable) << "frame " << t;
+  }
+  const Sim3d obj_from_mesh = object_.obj_from_mesh;
+  const bool rgb_only = GetParam() == DepthKind::kNone;
+  // Back within 3 frames of reappearance (one more than with given masks: the first masks
+  // after the occlusion come from a stale pose, or from the whole-image colour search).
+  for (int t = occluded_to + 3; t < 15; ++t) {
+    const Sim3d truth_pose = PoseAt(t) * obj_from_mesh.Inverse();
+    EXPECT_LT(RotationDistance(steps[t].cam_from_obj, truth_pose) * 180 / M_PI,
+              rgb_only ? 16.0 : 12.0)
+        << "frame " << t;
+    EXPECT_LT(TranslationDistance(steps[t].cam_from_obj, truth_pose), rgb_only ? 0.05 : 0.015)
+        << "frame " << t;
+    EXPECT_GE(MaskIoU(steps[t].mask, truth[t]), 0.7) << "frame " << t;
+  }
+}
+
+TEST(ColourModel, SeparatesObjectColoursFromTheLocalBackground) {
+  cv::Mat bgr(60, 80, CV_8UC3, cv::Scalar(200, 200, 200));
+  cv::Mat mask = cv::Mat::zeros(bgr.size(), CV_8U);
+  cv::rectangle(bgr, cv::Rect(20, 15, 30, 25), cv::Scalar(20, 40, 220), cv::FILLED);
+  cv::rectangle(mask, cv::Rect(20, 15, 30, 25), cv::Scalar(255), cv::FILLED);
+  ColourModel model;
+  EXPECT_TRUE(model.Empty());
+  model.Learn(bgr, mask, 10, 1.0);
+  ASSERT_FALSE(model.Empty());
+  const cv::Mat p = model.ForegroundProbability(bgr, cv::Rect(0, 0, bgr.cols, bgr.rows));
+  EXPECT_GT(p.at<float>(25, 30), 0.95f);
+  EXPECT_LT(p.at<float>(2, 2), 0.05f);
+  cv::Mat unseen(1, 1, CV_8UC3, cv::Scalar(0, 255, 0));
+  EXPECT_FLOAT_EQ(model.ForegroundProbability(unseen, cv::Rect(0, 0, 1, 1)).at<float>(0, 0), 0.5f);
+}
+
+TEST(MaskPredictor, WithoutPoseOrColourModelPredictsNothing) {
+  MaskPredictor predictor;
+  FrameInput frame;
+  frame.bgr = cv::Mat(40, 40, CV_8UC3, cv::Scalar(1, 2, 3));
+  const MaskPrediction p = predictor.Predict(frame, {}, 0.1);
+  EXPECT_EQ(p.source, MaskSource::kNone);
+  EXPECT_FALSE(p.reliable);
+  EXPECT_EQ(cv::countNonZero(p.mask), 0);
+  MaskPredictorOptions bad;
+  bad.band_px = 0;
+  EXPECT_FALSE(bad.Validate().empty());
 }
 
 INSTANTIATE_TEST_SUITE_P(Lanes, TrackerTest,

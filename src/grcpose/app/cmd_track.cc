@@ -60,6 +60,15 @@ void AddTrackCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads: whole tracks in parallel, the rest over each frame's candidates")->default_val(1);
   cmd->add_option("--seed", options->seed, "Seed of every random choice")->default_val(0);
+  auto masks_mode = std::make_shared<std::string>("auto");
+  cmd->add_option("--masks-mode", *masks_mode,
+                  "auto: frames without a mask file get a mask predicted by the tracker | first: "
+                  "use the first frame's mask only (as FoundationPose) | every: a missing mask "
+                  "means 'object not visible'")
+      ->check(CLI::IsMember({"auto", "first", "every"}))
+      ->default_val("auto");
+  cmd->add_option("--masks-out", options->masks_out,
+                  "Write the masks the tracker used (given or predicted), 0/255 PNG per frame");
   auto on_bad_frame = std::make_shared<std::string>("skip");
   cmd->add_option("--on-bad-frame", *on_bad_frame,
                   "A frame whose image, depth, mask or camera cannot be read: skip (warn, no row "
@@ -79,6 +88,9 @@ void AddTrackCommand(CLI::App& app) {
                                    : OutputMode::kViterbi;
     // Paper: K = 64 with a generated mesh, 128 with metric CAD.
     job.tracker.frame.top_k = *top_k > 0 ? *top_k : (job.mesh ? 64 : 128);
+    job.masks_mode = *masks_mode == "first"   ? MasksMode::kFirst
+                     : *masks_mode == "every" ? MasksMode::kEvery
+                                              : MasksMode::kAuto;
     job.on_bad_frame = *on_bad_frame == "fail" ? BadFramePolicy::kFail : BadFramePolicy::kSkip;
     const TrackJobSummary s = RunTrackJob(job);
     if (!s.bad_frames.empty()) {

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 #include <thread>
+#include <unistd.h>
 
 #include "grcpose/app/cli_common.h"
 #include "grcpose/core/atomic_file.h"
@@ -46,6 +47,7 @@ struct TrackSource {
   int scene_id = 0, obj_id = 0;
   std::vector<int> im_ids;
   std::function<FrameInput(size_t k)> load;
+  std::function<bool(size_t k)> has_mask;  // a mask file exists for frame k
   fs::path mesh_path;
   Sim3d model_from_mesh;   // x_model (metres) = s R x_mesh + t
   bool metric_cad = true;  // the mesh is the dataset's metric model
@@ -53,9 +55,14 @@ struct TrackSource {
 
 std::string Frame6(int v) { return fmt::format("{:06d}", v); }
 
-cv::Mat LoadMaskOrEmpty(const fs::path& path, cv::Size size) {
-  if (!fs::exists(path)) return cv::Mat::zeros(size, CV_8U);
-  return ReadMaskImage(path, size);
+// The mask of frame k as --masks-mode says: an empty Mat asks the tracker to predict it; with
+// kEvery a missing file is an all-zero mask ("object not visible").
+cv::Mat LoadMask(const std::optional<fs::path>& path, size_t k, MasksMode mode, cv::Size size) {
+  if (mode == MasksMode::kFirst && k > 0) return {};
+  if (!path || !fs::exists(*path)) {
+    return mode == MasksMode::kEvery ? cv::Mat::zeros(size, CV_8U) : cv::Mat();
+  }
+  return ReadMaskImage(*path, size);
 }
 
 std::vector<int> ParseScenes(const std::vector<std::string>& scenes, const BopPaths& paths) {
@@ -144,6 +151,23 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
           !options.depth_dir.empty() ? options.depth_dir
                                      : (depth == DepthKind::kProxy ? "depth_proxy" : "depth");
       const auto masks_dir = options.masks_dir;
+      const MasksMode masks_mode = options.masks_mode;
+      auto mask_path = [=](size_t k) -> std::optional<fs::path> {
+        const int im = im_ids[k];
+        if (masks_dir) return *masks_dir / (Frame6(im) + "_" + Frame6(obj_id) + ".png");
+        const auto it = gt->find(im);
+        if (it == gt->end()) return std::nullopt;
+        for (size_t g = 0; g < it->second.size(); ++g) {
+          if (it->second[g].obj_id == obj_id) {
+            return paths.MaskVisibPath(scene_id, im, static_cast<int>(g));
+          }
+        }
+        return std::nullopt;
+      };
+      src.has_mask = [=](size_t k) {
+        const auto p = mask_path(k);
+        return p && fs::exists(*p);
+      };
       src.load = [=](size_t k) {
         const int im = im_ids[k];
         if (const auto bad = invalid_cameras->find(im); bad != invalid_cameras->end()) {
@@ -159,19 +183,7 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
           throw InputError(scene_dir / "scene_camera.json", "im_id " + std::to_string(im) + ": " + e);
         }
         f.cam_from_world = cam.cam_from_world.value_or(Sim3d::Identity());
-        if (masks_dir) {
-          f.mask = LoadMaskOrEmpty(*masks_dir / (Frame6(im) + "_" + Frame6(obj_id) + ".png"), size);
-        } else {
-          f.mask = cv::Mat::zeros(size, CV_8U);
-          const auto it = gt->find(im);
-          if (it != gt->end()) {
-            for (size_t g = 0; g < it->second.size(); ++g) {
-              if (it->second[g].obj_id != obj_id) continue;
-              f.mask = LoadMaskOrEmpty(paths.MaskVisibPath(scene_id, im, static_cast<int>(g)), size);
-              break;
-            }
-          }
-        }
+        f.mask = LoadMask(mask_path(k), k, masks_mode, size);
         if (depth != DepthKind::kNone) {
           const fs::path p = paths.DepthPath(scene_id, im, depth_dir);
           if (!fs::exists(p)) throw InputError(p, "depth image not found (see --depth / --depth-dir)");
@@ -198,7 +210,9 @@ std::vector<TrackSource> YcbSources(const TrackJobOptions& options) {
   src.model_from_mesh =
       options.mesh_to_model ? ReadSimilarityJson(*options.mesh_to_model) : Sim3d::Identity();
   const DepthKind depth = options.depth;
-  src.load = [seq, depth](size_t k) {
+  const MasksMode masks_mode = options.masks_mode;
+  src.has_mask = [seq](size_t k) { return fs::exists(seq->MaskPath(k)); };
+  src.load = [seq, depth, masks_mode](size_t k) {
     FrameInput f;
     f.frame_index = static_cast<int>(k);
     f.bgr = ReadColorImage(seq->RgbPath(k));
@@ -207,7 +221,7 @@ std::vector<TrackSource> YcbSources(const TrackJobOptions& options) {
     if (const std::string e = f.camera.Validate(); !e.empty()) {
       throw InputError(seq->root / "cam_K.txt", e);
     }
-    f.mask = LoadMaskOrEmpty(seq->MaskPath(k), size);
+    f.mask = LoadMask(seq->MaskPath(k), k, masks_mode, size);
     if (depth != DepthKind::kNone && fs::exists(seq->DepthPath(k))) {
       f.depth = ReadDepthImage(seq->DepthPath(k), 1.0, size);
       f.depth_kind = depth;
@@ -268,6 +282,8 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
           {"effective_support", s.effective_support},
           {"posterior_mass", s.posterior_mass},
           {"reset", s.reset},
+          {"mask", {{"source", MaskSourceName(s.mask_source)}, {"reliable", s.mask_reliable},
+                    {"support", s.mask_support}}},
           {"motion", {{"method", MotionMethodName(s.motion.method)}, {"quality", s.motion.edge.quality},
                       {"inliers", s.motion.num_inliers},
                       {"lifted_from_estimate", s.motion.edge.lifted_from_estimate},
@@ -279,7 +295,8 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
                   {"refine", d.ms_refine}, {"observation", d.ms_observation}, {"retrieval", d.ms_retrieval},
                   {"geometric", d.ms_geometric}, {"matching", d.ms_matching},
                   {"solving", d.ms_solving}, {"emission", d.ms_emission},
-                  {"filter", s.ms_filter}, {"memory", s.ms_memory}, {"total", 1000.0 * s.seconds}}}};
+                  {"filter", s.ms_filter}, {"memory", s.ms_memory}, {"mask", s.ms_mask},
+                  {"total", 1000.0 * s.seconds}}}};
 }
 
 // What --poses-dir and --overlay need of one frame; written only after every track succeeded.
@@ -334,9 +351,39 @@ std::optional<FrameInput> ReadFrame(const TrackJobOptions& options, const TrackS
   return std::nullopt;
 }
 
+// {scene}_{obj}_{im}<ext>: the per-frame output files (poses, overlays, masks).
+std::string FrameFileName(const TrackSource& src, size_t k, const std::string& ext) {
+  return Frame6(src.scene_id) + "_" + Frame6(src.obj_id) + "_" + Frame6(src.im_ids[k]) + ext;
+}
+
+// One line per track that does not have a mask on every frame: what the tracker will do.
+void WarnAboutMissingMasks(const TrackJobOptions& options, const TrackSource& src) {
+  size_t with_mask = 0;
+  for (size_t k = 0; k < src.im_ids.size(); ++k) with_mask += src.has_mask(k) ? 1 : 0;
+  const size_t n = src.im_ids.size();
+  const std::string track = fmt::format("scene {} object {}", src.scene_id, src.obj_id);
+  if (options.masks_mode == MasksMode::kFirst) {
+    fmt::print(stderr,
+               "grcpose: warning: {}: --masks-mode first: the first frame's mask only ({}); the "
+               "other {} frames get masks predicted by the tracker\n",
+               track, src.has_mask(0) ? "present" : "MISSING", n - 1);
+  } else if (with_mask < n && options.masks_mode == MasksMode::kAuto) {
+    fmt::print(stderr,
+               "grcpose: warning: {}: {} of {} frames have a mask; the other {} get masks predicted "
+               "by the tracker (--masks-mode)\n",
+               track, with_mask, n, n - with_mask);
+  } else if (with_mask < n) {
+    fmt::print(stderr,
+               "grcpose: warning: {}: {} of {} frames have a mask; --masks-mode every: the others "
+               "count as 'object not visible'\n",
+               track, with_mask, n);
+  }
+}
+
 TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
                         const std::function<void()>& on_frame,
-                        const std::function<void(const BadFrame&)>& on_bad_frame) {
+                        const std::function<void(const BadFrame&)>& on_bad_frame,
+                        const std::optional<fs::path>& masks_staging) {
   // Onboarding: the metric model is converted to metres first; a generated mesh keeps its units
   // (scale estimated from scene geometry), unless RGB-only, where the scale prior applies.
   Mesh mesh = LoadMesh(src.mesh_path);
@@ -410,6 +457,11 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
       s.diagnostics = e.diagnostics;
       s.seconds = frame_seconds[k];
       out.diagnostics.push_back(DiagnosticsJson(s));
+      if (masks_staging) {
+        const cv::Mat used = frame.mask.empty() ? cv::Mat::zeros(frame.bgr.size(), CV_8U)
+                                                : cv::Mat(frame.mask > 0);
+        WriteMaskImage(used, *masks_staging / FrameFileName(src, k, ".png"));
+      }
     } else {
       const StepResult s = tracker.Step(frame);
       frame_seconds[k] = s.seconds;
@@ -418,6 +470,7 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
         has_pose[k] = 1;
       }
       out.diagnostics.push_back(DiagnosticsJson(s));
+      if (masks_staging) WriteMaskImage(s.mask, *masks_staging / FrameFileName(src, k, ".png"));
     }
     on_frame();
   }
@@ -506,7 +559,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (!out_dir.empty() && !fs::is_directory(out_dir)) {
     throw InputError(options.out, "output folder does not exist");
   }
-  for (const auto& dir : {options.poses_dir, options.overlay_dir}) {
+  for (const auto& dir : {options.poses_dir, options.overlay_dir, options.masks_out}) {
     if (dir && fs::exists(*dir) && !fs::is_directory(*dir)) {
       throw InputError(*dir, "exists and is not a folder");
     }
@@ -535,6 +588,15 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
                bad.scene_id, bad.obj_id, bad.reason);
   };
 
+  for (const TrackSource& s : sources) WarnAboutMissingMasks(options, s);
+  // --masks-out: written while tracking into a staging folder, moved into place on success.
+  std::optional<fs::path> masks_staging;
+  if (options.masks_out) {
+    masks_staging = fs::path(options.masks_out->string() + ".partial-" + std::to_string(getpid()));
+    fs::remove_all(*masks_staging);
+    fs::create_directories(*masks_staging);
+  }
+
   // Threads go to whole tracks first; what is left works inside each frame (over candidates).
   const int track_threads = std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
   TrackJobOptions job = options;
@@ -546,7 +608,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   auto worker = [&] {
     for (size_t i = next++; i < sources.size(); i = next++) {
       try {
-        outputs[i] = RunOneTrack(job, sources[i], on_frame, on_bad_frame);
+        outputs[i] = RunOneTrack(job, sources[i], on_frame, on_bad_frame, masks_staging);
       } catch (...) {
         errors[i] = std::current_exception();
       }
@@ -557,7 +619,16 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   worker();
   for (std::thread& t : pool) t.join();
   for (const auto& e : errors) {
-    if (e) std::rethrow_exception(e);
+    if (!e) continue;
+    if (masks_staging) fs::remove_all(*masks_staging);
+    std::rethrow_exception(e);
+  }
+  if (masks_staging) {
+    fs::create_directories(*options.masks_out);
+    for (const auto& entry : fs::directory_iterator(*masks_staging)) {
+      fs::rename(entry.path(), *options.masks_out / entry.path().filename());
+    }
+    fs::remove_all(*masks_staging);
   }
   // Every track succeeded: now the per-frame files (each written atomically).
   for (const auto& dir : {options.poses_dir, options.overlay_dir}) {
@@ -566,8 +637,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   for (size_t i = 0; i < sources.size(); ++i) {
     const TrackSource& src = sources[i];
     for (const FrameOutput& f : outputs[i].frame_outputs) {
-      const std::string stem =
-          Frame6(src.scene_id) + "_" + Frame6(src.obj_id) + "_" + Frame6(src.im_ids[f.k]);
+      const std::string stem = FrameFileName(src, f.k, "");
       if (options.poses_dir) {
         WriteMatrix4Txt(f.cam_from_model.ToMatrix(), *options.poses_dir / (stem + ".txt"));
       }

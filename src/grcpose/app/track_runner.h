@@ -12,6 +12,13 @@ namespace grcpose::app {
 
 enum class OutputMode { kCausal, kSmooth, kViterbi };
 
+// Which frames use a given mask (--masks-mode); the others get masks the tracker predicts.
+enum class MasksMode {
+  kAuto,   // a frame with a mask file uses it; a frame without one gets a predicted mask
+  kFirst,  // only the first frame's mask is used (as FoundationPose's register / track_one)
+  kEvery,  // every frame must have a mask; a frame without one counts as "object not visible"
+};
+
 // What a frame whose inputs cannot be read does to the run (--on-bad-frame).
 enum class BadFramePolicy {
   kSkip,  // warn, treat it as a frame without observation, write no row for it
@@ -45,6 +52,9 @@ struct TrackJobOptions {
   std::optional<double> object_diameter_m;  // RGB-only scale prior
   std::filesystem::path out;                // results CSV
   std::optional<std::filesystem::path> poses_dir, overlay_dir, diagnostics_json;
+  MasksMode masks_mode = MasksMode::kAuto;
+  // The masks the tracker used (given or predicted), {scene}_{obj}_{im}.png, 0/255.
+  std::optional<std::filesystem::path> masks_out;
   int threads = 1;
   uint64_t seed = 0;
   TrackerOptions tracker;

@@ -92,6 +92,8 @@ class FrameEstimator {
 
   const OnboardedObject& object() const { return object_; }
   const FrameEstimatorOptions& options() const { return options_; }
+  // The simplified copy of the mesh that emission renders (also used for mask prediction).
+  const Mesh& render_mesh() const { return render_mesh_; }
 
  private:
   FrameEstimatorOptions options_;

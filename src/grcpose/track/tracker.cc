@@ -38,6 +38,7 @@ std::string TrackerOptions::Validate() const {
   if (num_propagated < 0) return "num_propagated must be >= 0";
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) return "lost_confidence must be in [0, 1]";
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
+  if (const std::string e = mask.Validate(); !e.empty()) return e;
   return {};
 }
 
@@ -53,7 +54,8 @@ Tracker::Tracker(const TrackerOptions& options, const OnboardedObject& object,
         SurfaceMemoryOptions m = options.memory;
         m.feature_dim = extractor.Dim();
         return m;
-      }()) {
+      }()),
+      mask_predictor_(options.mask) {
   if (const std::string e = options_.Validate(); !e.empty()) throw OptionsError(e);
   // Memory slots: a farthest-point subset of the surface samples (64 canonical slots).
   const int num_slots = std::min<int>(memory_.num_slots(), static_cast<int>(object.samples.size()));
@@ -105,45 +107,94 @@ void Tracker::TransportMemory(int num_candidates) {
   }
 }
 
-StepResult Tracker::Step(const FrameInput& frame) {
+RelativeMotionReport Tracker::EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
+                                             const cv::Mat& cur_mask) const {
+  if (!previous_.valid) return {};
+  RelativeMotionInput in;
+  in.prev_image = previous_.gray;
+  in.cur_image = gray;
+  in.prev_mask = previous_.mask;
+  in.cur_mask = cur_mask;
+  in.prev_camera = previous_.camera;
+  in.cur_camera = frame.camera;
+  in.prev_cam_from_world = previous_.cam_from_world;
+  in.cur_cam_from_world = frame.cam_from_world;
+  in.prev_depth = previous_.depth;
+  in.cur_depth = frame.depth;
+  in.prev_lift_depth = previous_.lift_depth;
+  in.object_diameter_m = object_.diameter_m * scale_estimate_.value_or(1.0);
+  in.frame_index = static_cast<uint64_t>(frame.frame_index);
+  return EstimateRelativeMotion(in, options_.motion);
+}
+
+cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
+  if (!last_pose_ || !previous_.valid) return cv::Mat::zeros(frame.bgr.size(), CV_8U);
+  const Sim3d unmoved = frame.cam_from_world * previous_.cam_from_world.Inverse() * *last_pose_;
+  cv::Mat region = RenderMesh(estimator_.render_mesh(), unmoved, frame.camera, kRenderMask).mask;
+  if (cv::countNonZero(region) == 0) return region;
+  const cv::Rect box = cv::boundingRect(region);
+  const int radius = std::max(8, static_cast<int>(0.25 * std::max(box.width, box.height)));
+  cv::dilate(region > 0, region,
+             cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+  return region;
+}
+
+MaskPrediction Tracker::PredictMask(const FrameInput& frame,
+                                    const RelativeMotionReport& motion) const {
+  const double diameter = object_.diameter_m * scale_estimate_.value_or(1.0);
+  if (!last_pose_ || !previous_.valid) return mask_predictor_.Predict(frame, {}, diameter);
+  const Sim3d world_from_obj = previous_.cam_from_world.Inverse() * *last_pose_;
+  const Sim3d moved = motion.edge.Valid() ? motion.Motion() : Sim3d::Identity();
+  const Sim3d predicted = frame.cam_from_world * (moved * world_from_obj);
+  const cv::Mat rendered =
+      RenderMesh(estimator_.render_mesh(), predicted, frame.camera, kRenderDepth).depth;
+  return mask_predictor_.Predict(frame, rendered, diameter, !last_mask_supported_);
+}
+
+StepResult Tracker::Step(const FrameInput& input) {
   const auto t_start = Clock::now();
-  if (const std::string e = ValidateFrame(frame); !e.empty()) {
-    throw InputError("frame " + std::to_string(frame.frame_index), e);
+  if (const std::string e = ValidateFrame(input); !e.empty()) {
+    throw InputError("frame " + std::to_string(input.frame_index), e);
   }
   StepResult result;
-  result.frame_index = frame.frame_index;
+  result.frame_index = input.frame_index;
+  cv::Mat gray;
+  cv::cvtColor(input.bgr, gray, cv::COLOR_BGR2GRAY);
 
+  // A frame without a mask gets one predicted from the posterior, after its motion (estimated
+  // inside the region where the object can be).
   auto t0 = Clock::now();
+  FrameInput frame = input;
+  bool motion_done = false;
+  if (frame.mask.empty() && options_.predict_missing_masks) {
+    result.motion = EstimateMotion(frame, gray, MotionRegion(frame));
+    result.ms_motion = MsSince(t0);
+    t0 = Clock::now();
+    const MaskPrediction prediction = PredictMask(frame, result.motion);
+    frame.mask = prediction.mask;
+    result.mask_source = prediction.source;
+    result.mask_reliable = prediction.reliable;
+    result.mask_support = prediction.support;
+    motion_done = true;
+  } else if (frame.mask.empty()) {
+    result.mask_source = MaskSource::kNone;
+  }
+  result.ms_mask = MsSince(t0);
+
+  t0 = Clock::now();
   const DenseDescriptors descriptors = extractor_.Extract(frame.bgr, frame.mask, frame.frame_index);
   result.ms_descriptors = MsSince(t0);
-
-  cv::Mat gray;
-  cv::cvtColor(frame.bgr, gray, cv::COLOR_BGR2GRAY);
   cv::Mat mask = frame.mask.empty() ? cv::Mat::zeros(gray.size(), CV_8U) : cv::Mat(frame.mask > 0);
 
   // Relative motion dG_{t-1 -> t} from scene alignment.
   t0 = Clock::now();
   const double diameter_prev = object_.diameter_m * scale_estimate_.value_or(1.0);
-  if (previous_.valid) {
-    RelativeMotionInput in;
-    in.prev_image = previous_.gray;
-    in.cur_image = gray;
-    in.prev_mask = previous_.mask;
-    in.cur_mask = mask;
-    in.prev_camera = previous_.camera;
-    in.cur_camera = frame.camera;
-    in.prev_cam_from_world = previous_.cam_from_world;
-    in.cur_cam_from_world = frame.cam_from_world;
-    in.prev_depth = previous_.depth;
-    in.cur_depth = frame.depth;
-    in.prev_lift_depth = previous_.lift_depth;
-    in.object_diameter_m = diameter_prev;
-    in.frame_index = static_cast<uint64_t>(frame.frame_index);
-    result.motion = EstimateRelativeMotion(in, options_.motion);
+  if (!motion_done) {
+    result.motion = EstimateMotion(frame, gray, mask);
+    result.ms_motion = MsSince(t0);
   }
   const MotionEdge& edge = result.motion.edge;
   const Sim3d motion = edge.Valid() ? result.motion.Motion() : Sim3d::Identity();
-  result.ms_motion = MsSince(t0);
 
   // H_prop: previous high-posterior candidates moved by dG (identity when the edge is invalid).
   const std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
@@ -263,6 +314,14 @@ StepResult Tracker::Step(const FrameInput& frame) {
     low_confidence_frames_ = 0;
   }
 
+  last_mask_supported_ = result.visible && result.mask_reliable;
+  // The colour model learns from given masks and from reliable predictions of visible frames.
+  if (options_.predict_missing_masks &&
+      (result.mask_source == MaskSource::kGiven ||
+       (result.mask_source == MaskSource::kPredicted && result.mask_reliable && result.visible))) {
+    mask_predictor_.Observe(frame.bgr, mask, result.mask_source == MaskSource::kGiven);
+  }
+
   // Keep only what the next frame's motion estimate needs.
   previous_.gray = gray;
   previous_.mask = mask;
@@ -278,6 +337,7 @@ StepResult Tracker::Step(const FrameInput& frame) {
 
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   steps_.push_back(result);
+  result.mask = mask;  // returned, not kept: Finish() needs no images
   return result;
 }
 
@@ -286,6 +346,9 @@ StepResult Tracker::SkipFrame(int frame_index, const std::optional<Sim3d>& cam_f
   StepResult result;
   result.frame_index = frame_index;
   result.skipped = true;
+  result.mask_source = MaskSource::kNone;
+  result.mask_reliable = false;
+  result.mask_support = 0;
   const Sim3d frame_cam_from_world =
       cam_from_world.value_or(previous_.valid ? previous_.cam_from_world : Sim3d::Identity());
   const std::vector<PoseCandidate> candidates = PropagatedCandidates(

@@ -7,6 +7,7 @@
 
 #include "grcpose/features/descriptor.h"
 #include "grcpose/track/frame_estimator.h"
+#include "grcpose/track/mask_predictor.h"
 #include "grcpose/track/relative_motion.h"
 #include "grcpose/track/surface_memory.h"
 #include "grcpose/track/temporal_filter.h"
@@ -27,6 +28,10 @@ struct TrackerOptions {
   double lost_confidence = 0.15;
   int frames_to_reset = 3;
   bool use_memory = true;
+  // A frame without a mask (FrameInput::mask empty) gets one predicted from the propagated
+  // posterior (MaskPredictor); false treats it as "object not visible".
+  bool predict_missing_masks = true;
+  MaskPredictorOptions mask;
   std::string Validate() const;
 };
 
@@ -42,11 +47,16 @@ struct StepResult {
   double posterior_mass = 0;        // q_t(MAP)
   bool reset = false;               // the filter was reset this frame
   bool skipped = false;             // no observation was read (SkipFrame): transport only
+  MaskSource mask_source = MaskSource::kGiven;
+  bool mask_reliable = true;        // false for a searched or unsupported predicted mask
+  double mask_support = 1;          // MaskPrediction::support (1 for given masks)
+  cv::Mat mask;                     // the mask used (CV_8U 0/255); not kept in Finish()'s causal
   int num_candidates = 0;
   FrameDiagnostics diagnostics;
   RelativeMotionReport motion;
   double seconds = 0;
-  double ms_descriptors = 0, ms_motion = 0, ms_frame = 0, ms_filter = 0, ms_memory = 0;
+  double ms_descriptors = 0, ms_motion = 0, ms_frame = 0, ms_filter = 0, ms_memory = 0,
+         ms_mask = 0;
 };
 
 struct SequenceResult {
@@ -90,6 +100,14 @@ class Tracker {
                                                          const Sim3d& cam_from_world);
   // The memory follows the filter's transport (or starts fresh when the transport is closed).
   void TransportMemory(int num_candidates);
+  // dG_{t-1 -> t} from the previous frame to this one, inside `cur_mask`.
+  RelativeMotionReport EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
+                                      const cv::Mat& cur_mask) const;
+  // For a frame without a mask, where the object can be: the last pose's silhouette dilated by
+  // a quarter of its size (empty when there is no pose yet). Motion is estimated inside it.
+  cv::Mat MotionRegion(const FrameInput& frame) const;
+  // The silhouette of the last MAP pose moved by `motion`, checked against the image.
+  MaskPrediction PredictMask(const FrameInput& frame, const RelativeMotionReport& motion) const;
 
   TrackerOptions options_;
   const OnboardedObject& object_;
@@ -100,6 +118,8 @@ class Tracker {
   SurfaceMemory memory_;
   std::vector<int> memory_slots_;
   Previous previous_;
+  MaskPredictor mask_predictor_;
+  bool last_mask_supported_ = true;  // the last frame was visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
   std::vector<double> prev_log_q_;

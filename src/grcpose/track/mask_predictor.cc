@@ -1,0 +1,271 @@
+#include "grcpose/track/mask_predictor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+
+#include "grcpose/core/error.h"
+
+namespace grcpose {
+namespace {
+
+cv::Mat Ellipse(int radius_px) {
+  const int r = std::max(1, radius_px);
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
+}
+
+cv::Rect Padded(const cv::Rect& r, int pad, const cv::Size& size) {
+  return cv::Rect(r.x - pad, r.y - pad, r.width + 2 * pad, r.height + 2 * pad) &
+         cv::Rect(0, 0, size.width, size.height);
+}
+
+}  // namespace
+
+const char* MaskSourceName(MaskSource source) {
+  switch (source) {
+    case MaskSource::kGiven: return "given";
+    case MaskSource::kPredicted: return "predicted";
+    case MaskSource::kSearched: return "searched";
+    case MaskSource::kNone: return "none";
+  }
+  return "?";
+}
+
+std::string MaskPredictorOptions::Validate() const {
+  if (band_px < 1 || band_px > 64) return "mask band_px must be in [1, 64]";
+  if (!(depth_tolerance_rel > 0)) return "mask depth_tolerance_rel must be > 0";
+  if (histogram_bins < 2 || histogram_bins > 64) return "mask histogram_bins must be in [2, 64]";
+  if (!(update_rate >= 0 && update_rate <= 1)) return "mask update_rate must be in [0, 1]";
+  if (!(min_support >= 0 && min_support <= 1)) return "mask min_support must be in [0, 1]";
+  if (min_pixels < 1) return "mask min_pixels must be >= 1";
+  if (!(search_min_area_ratio > 0 && search_max_area_ratio >= search_min_area_ratio)) {
+    return "mask search area ratios must satisfy 0 < min <= max";
+  }
+  return {};
+}
+
+int ColourModel::Bin(const cv::Vec3b& c) const {
+  const int b = c[0] * bins_ / 256, g = c[1] * bins_ / 256, r = c[2] * bins_ / 256;
+  return (b * bins_ + g) * bins_ + r;
+}
+
+void ColourModel::Learn(const cv::Mat& bgr, const cv::Mat& mask, int background_band_px,
+                        double rate) {
+  const cv::Mat fg_mask = mask > 0;
+  const int area = cv::countNonZero(fg_mask);
+  if (area == 0 || rate <= 0) return;
+  const cv::Rect roi = Padded(cv::boundingRect(fg_mask), background_band_px + 1, bgr.size());
+  cv::Mat outer;
+  cv::dilate(fg_mask(roi), outer, Ellipse(background_band_px));
+  const size_t n = static_cast<size_t>(bins_) * bins_ * bins_;
+  std::vector<float> fg(n, 0.f), bg(n, 0.f);
+  double fg_sum = 0, bg_sum = 0;
+  for (int y = 0; y < roi.height; ++y) {
+    const cv::Vec3b* px = bgr.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    const uint8_t* in = fg_mask.ptr<uint8_t>(roi.y + y) + roi.x;
+    const uint8_t* near = outer.ptr<uint8_t>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      if (in[x]) {
+        fg[Bin(px[x])] += 1.f;
+        fg_sum += 1;
+      } else if (near[x]) {
+        bg[Bin(px[x])] += 1.f;
+        bg_sum += 1;
+      }
+    }
+  }
+  // The rest of the image (every second pixel) joins the background at half the weight of
+  // the local band, so that a whole-image search is not drawn to background colours.
+  std::vector<float> far(n, 0.f);
+  double far_sum = 0;
+  for (int y = 0; y < bgr.rows; y += 2) {
+    const cv::Vec3b* px = bgr.ptr<cv::Vec3b>(y);
+    const bool row_in_roi = y >= roi.y && y < roi.y + roi.height;
+    for (int x = 0; x < bgr.cols; x += 2) {
+      if (row_in_roi && x >= roi.x && x < roi.x + roi.width) continue;
+      far[Bin(px[x])] += 1.f;
+      far_sum += 1;
+    }
+  }
+  for (size_t i = 0; i < n; ++i) {
+    fg[i] = static_cast<float>(fg[i] / fg_sum);
+    const double local = bg_sum > 0 ? bg[i] / bg_sum : 0.0, global = far_sum > 0 ? far[i] / far_sum : 0.0;
+    bg[i] = static_cast<float>(bg_sum > 0 && far_sum > 0 ? (2 * local + global) / 3
+                                                          : local + global);
+  }
+  if (fg_.empty() || rate >= 1) {
+    fg_ = std::move(fg);
+    bg_ = std::move(bg);
+    return;
+  }
+  const float a = static_cast<float>(rate);
+  for (size_t i = 0; i < n; ++i) {
+    fg_[i] = (1 - a) * fg_[i] + a * fg[i];
+    bg_[i] = (1 - a) * bg_[i] + a * bg[i];
+  }
+}
+
+cv::Mat ColourModel::ForegroundProbability(const cv::Mat& bgr, const cv::Rect& roi) const {
+  cv::Mat p(roi.size(), CV_32F, cv::Scalar(0.5));
+  if (Empty()) return p;
+  constexpr float kFloor = 1e-4f;  // a bin seen on neither side carries no evidence
+  for (int y = 0; y < roi.height; ++y) {
+    const cv::Vec3b* px = bgr.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    float* out = p.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const int b = Bin(px[x]);
+      const float f = fg_[b] + kFloor, g = bg_[b] + kFloor;
+      out[x] = f / (f + g);
+    }
+  }
+  return p;
+}
+
+MaskPredictor::MaskPredictor(const MaskPredictorOptions& options)
+    : options_(options), colour_(options.histogram_bins) {
+  if (const std::string e = options_.Validate(); !e.empty()) throw OptionsError(e);
+}
+
+void MaskPredictor::Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given) {
+  const int area = cv::countNonZero(mask);
+  if (area < options_.min_pixels) return;
+  if (given) reference_area_ = area;
+  const double rate = colour_.Empty() ? 1.0 : (given ? 0.3 : options_.update_rate);
+  colour_.Learn(bgr, mask, 3 * options_.band_px, rate);
+}
+
+MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& rendered_depth,
+                                      double diameter_m, bool widen) const {
+  MaskPrediction prediction;
+  if (!rendered_depth.empty()) {
+    prediction = FromRendering(frame, rendered_depth, diameter_m, widen);
+    // A weak prediction right after supported ones is kept (partial occlusion, a fast move):
+    // the whole-image search is for an object that stayed lost.
+    if (prediction.reliable || !widen) return prediction;
+  }
+  MaskPrediction searched = Search(frame.bgr);
+  if (searched.source == MaskSource::kSearched || prediction.mask.empty()) return searched;
+  // Nothing found elsewhere: what the rendering kept (possibly nothing: the object is hidden).
+  return prediction;
+}
+
+// The rendered silhouette S of the predicted pose, decided pixel by pixel inside its dilation
+// (by band_px, or by a third of its size when `widen`). Depth, where measured, rejects pixels
+// off the rendered surface (occluders in front, background behind) and, outside S, pixels off
+// the object's depth range. Colour P(fg | c) keeps the core of S unless clearly background
+// (>= 0.2), the band along its boundary when object-like (>= 0.5), and pixels outside S when
+// clearly object-coloured (>= 0.65; >= 0.35 with depth agreeing).
+MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
+                                            double diameter_m, bool widen) const {
+  MaskPrediction out;
+  out.source = MaskSource::kPredicted;
+  out.mask = cv::Mat::zeros(frame.bgr.size(), CV_8U);
+  const cv::Mat silhouette = rendered_depth > 0;
+  const int area = cv::countNonZero(silhouette);
+  if (area < options_.min_pixels) return out;
+  const cv::Rect box = cv::boundingRect(silhouette);
+  const int band = options_.band_px;
+  const int reach = widen ? std::max(band, std::max(box.width, box.height) / 3) : band;
+  const cv::Rect roi = Padded(box, reach + 1, frame.bgr.size());
+  cv::Mat inner, outer;
+  cv::erode(silhouette(roi), inner, Ellipse(band));
+  cv::dilate(silhouette(roi), outer, Ellipse(reach));
+  const cv::Mat p = colour_.ForegroundProbability(frame.bgr, roi);
+  const bool has_depth = !frame.depth.empty();
+  const double tol = std::max(0.01, options_.depth_tolerance_rel * diameter_m);
+  double z_min = std::numeric_limits<double>::infinity(), z_max = 0;
+  for (int y = 0; y < roi.height; ++y) {
+    const float* zr = rendered_depth.ptr<float>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (zr[x] > 0) z_min = std::min<double>(z_min, zr[x]), z_max = std::max<double>(z_max, zr[x]);
+    }
+  }
+  int depth_checked = 0, depth_agree = 0, kept = 0;
+  double colour_evidence = 0;
+  for (int y = 0; y < roi.height; ++y) {
+    const float* zr = rendered_depth.ptr<float>(roi.y + y) + roi.x;
+    const float* zm = has_depth ? frame.depth.ptr<float>(roi.y + y) + roi.x : nullptr;
+    const uint8_t* in = inner.ptr<uint8_t>(y);
+    const uint8_t* near = outer.ptr<uint8_t>(y);
+    const float* prob = p.ptr<float>(y);
+    uint8_t* dst = out.mask.ptr<uint8_t>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (!near[x]) continue;
+      const bool on_surface = zr[x] > 0;
+      const bool measured = zm != nullptr && zm[x] > 0;
+      bool depth_ok = true;
+      if (measured && on_surface) {
+        depth_ok = std::abs(zm[x] - zr[x]) <= tol;
+        ++depth_checked;
+        depth_agree += depth_ok;
+      } else if (measured) {
+        depth_ok = zm[x] >= z_min - tol && zm[x] <= z_max + tol;
+      }
+      if (on_surface) colour_evidence += std::max(0.f, 2 * prob[x] - 1);
+      const float need = in[x] ? 0.2f : on_surface ? 0.5f : (measured && depth_ok ? 0.35f : 0.65f);
+      if (depth_ok && (colour_.Empty() ? on_surface : prob[x] >= need)) {
+        dst[x] = 255;
+        ++kept;
+      }
+    }
+  }
+  cv::morphologyEx(out.mask(roi), out.mask(roi), cv::MORPH_OPEN, Ellipse(1));
+  // Support: depth agreement where measured, else how clearly object-coloured the silhouette
+  // is (colours the model has never seen, P = 0.5, count as no support).
+  const double colour_support = colour_.Empty() ? 0.0 : colour_evidence / area;
+  out.support = has_depth && depth_checked > area / 4
+                    ? static_cast<double>(depth_agree) / depth_checked
+                    : colour_support;
+  out.reliable = out.support >= options_.min_support && kept >= options_.min_pixels;
+  if (!out.reliable && out.support < 0.5 * options_.min_support) out.mask.setTo(0);
+  return out;
+}
+
+// Re-acquisition: the most object-coloured blob of plausible size in the whole image
+// (at half resolution), when the colour model is known.
+MaskPrediction MaskPredictor::Search(const cv::Mat& bgr) const {
+  MaskPrediction out;
+  out.mask = cv::Mat::zeros(bgr.size(), CV_8U);
+  if (colour_.Empty()) return out;
+  cv::Mat small;
+  cv::resize(bgr, small, cv::Size(bgr.cols / 2, bgr.rows / 2), 0, 0, cv::INTER_AREA);
+  const cv::Mat p = colour_.ForegroundProbability(small, cv::Rect(0, 0, small.cols, small.rows));
+  cv::Mat candidate = p >= 0.7f;
+  cv::morphologyEx(candidate, candidate, cv::MORPH_OPEN, Ellipse(1));
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(candidate, labels, stats, centroids, 8, CV_32S);
+  std::vector<double> p_sum(n, 0.0);
+  for (int y = 0; y < labels.rows; ++y) {
+    const int* label = labels.ptr<int>(y);
+    const float* prob = p.ptr<float>(y);
+    for (int x = 0; x < labels.cols; ++x) p_sum[label[x]] += prob[x];
+  }
+  const double reference = reference_area_ > 0 ? reference_area_ / 4.0 : 0.0;
+  int best = -1;
+  double best_score = 0;
+  for (int c = 1; c < n; ++c) {
+    const double a = stats.at<int>(c, cv::CC_STAT_AREA);
+    if (4 * a < options_.min_pixels) continue;
+    if (reference > 0 && (a < options_.search_min_area_ratio * reference ||
+                          a > options_.search_max_area_ratio * reference)) {
+      continue;
+    }
+    // How object-coloured the blob is, less a penalty for an implausible size.
+    const double mean_p = p_sum[c] / a;
+    if (mean_p < 0.85) continue;
+    const double score = mean_p - (reference > 0 ? 0.05 * std::abs(std::log(a / reference)) : 0.0);
+    if (best < 0 || score > best_score) {
+      best = c;
+      best_score = score;
+    }
+  }
+  if (best < 0) return out;
+  cv::Mat blob = labels == best;
+  cv::resize(blob, out.mask, bgr.size(), 0, 0, cv::INTER_NEAREST);
+  out.source = MaskSource::kSearched;
+  out.support = cv::mean(p, blob)[0];
+  return out;
+}
+
+}  // namespace grcpose

@@ -1,0 +1,84 @@
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "grcpose/track/observation.h"
+
+namespace grcpose {
+
+// Where the mask of a frame came from (StepResult::mask_source).
+enum class MaskSource {
+  kGiven,      // FrameInput::mask (a segmenter's output, or the dataset's)
+  kPredicted,  // rendered from the propagated posterior and checked against colour and depth
+  kSearched,   // whole-image search with the colour model (the prediction was unreliable)
+  kNone,       // nothing to predict from (no pose yet and no colour model): treated as invisible
+};
+const char* MaskSourceName(MaskSource source);
+
+struct MaskPredictorOptions {
+  int band_px = 8;                  // colour decides inside a band of this half-width
+  double depth_tolerance_rel = 0.1; // |measured - rendered depth| tolerance, fraction of d_o (>= 1 cm)
+  int histogram_bins = 16;          // per BGR channel
+  double update_rate = 0.1;         // colour-model EMA rate from reliable predicted masks
+  // A prediction is reliable when at least this fraction of the rendered silhouette is
+  // supported (colour, and depth where measured) and the kept mask is not tiny.
+  double min_support = 0.35;
+  int min_pixels = 64;
+  // Whole-image search: accepted blobs have this range of the reference (given) mask's area.
+  double search_min_area_ratio = 0.2, search_max_area_ratio = 5.0;
+  std::string Validate() const;
+};
+
+// Foreground/background colour histograms, as region-based trackers keep them: learned from a
+// given mask (foreground) and a band around it (local background).
+class ColourModel {
+ public:
+  explicit ColourModel(int bins = 16) : bins_(bins) {}
+  // rate 1 replaces the model; smaller rates blend it in (EMA).
+  void Learn(const cv::Mat& bgr, const cv::Mat& mask, int background_band_px, double rate);
+  bool Empty() const { return fg_.empty(); }
+  // P(foreground | colour) per pixel of `roi` (CV_32F, 0.5 where the model knows nothing).
+  cv::Mat ForegroundProbability(const cv::Mat& bgr, const cv::Rect& roi) const;
+
+ private:
+  int Bin(const cv::Vec3b& c) const;
+  int bins_;
+  std::vector<float> fg_, bg_;  // normalised histograms
+};
+
+struct MaskPrediction {
+  cv::Mat mask;  // CV_8U 0/255 of the image size
+  MaskSource source = MaskSource::kNone;
+  bool reliable = false;
+  double support = 0;  // fraction of the rendered silhouette that colour (and depth) support
+};
+
+// Predicts the mask of a frame that has none (issue "first-frame masks"): the silhouette of the
+// propagated MAP pose, rendered, is cut where measured depth shows an occluder in front or
+// background behind, and its boundary band is decided by the colour model. When that is not
+// supported by the image (occlusion, loss), a whole-image colour search looks for the object.
+class MaskPredictor {
+ public:
+  explicit MaskPredictor(const MaskPredictorOptions& options = {});
+  // A frame's mask was given or predicted reliably: learn from it.
+  void Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given);
+  // `rendered_depth`: CV_32F depth of the predicted pose (empty: no pose to predict from);
+  // `frame.depth` is used when the frame has measured or proxy depth. `widen`: the predicted
+  // pose is stale (the object was hidden or its last mask unsupported), so colour and depth
+  // may extend the mask up to a third of the silhouette's size beyond it.
+  MaskPrediction Predict(const FrameInput& frame, const cv::Mat& rendered_depth, double diameter_m,
+                         bool widen = false) const;
+  bool HasColourModel() const { return !colour_.Empty(); }
+
+ private:
+  MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
+                               double diameter_m, bool widen) const;
+  MaskPrediction Search(const cv::Mat& bgr) const;
+
+  MaskPredictorOptions options_;
+  ColourModel colour_;
+  double reference_area_ = 0;  // pixels of the last given mask
+};
+
+}  // namespace grcpose
