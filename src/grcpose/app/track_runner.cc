@@ -384,43 +384,25 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
                         const std::function<void()>& on_frame,
                         const std::function<void(const BadFrame&)>& on_bad_frame,
                         const std::optional<fs::path>& masks_staging) {
-  // Onboarding: the metric model is converted to metres first; a generated mesh keeps its units
-  // (scale estimated from scene geometry), unless RGB-only, where the scale prior applies.
-  Mesh mesh = LoadMesh(src.mesh_path);
-  Sim3d model_from_mesh = src.model_from_mesh;
-  if (src.metric_cad) {
-    TransformMesh(mesh, Sim3d{Mat3::Identity(), Vec3::Zero(), model_from_mesh.scale});
-    model_from_mesh = Sim3d{model_from_mesh.rotation, model_from_mesh.translation, 1.0};
+  // The object model (onboarding, template bank, extractor) and the lane's tracker options.
+  ObjectModelOptions model_options;
+  model_options.kind = src.metric_cad ? MeshKind::kMetricCad : MeshKind::kGenerated;
+  model_options.model_from_mesh = src.model_from_mesh;
+  if (options.depth == DepthKind::kNone) model_options.object_diameter_m = options.object_diameter_m;
+  model_options.features_dir = options.features_dir;
+  model_options.template_features_dir = options.template_features_dir;
+  if (options.features_dir && !options.template_features_dir) {
+    throw InputError(*options.features_dir,
+                     "--features-dir needs --template-features for the template views");
   }
-  OnboardingOptions onboarding;
-  onboarding.seed = options.seed;
-  const bool rgb_only = options.depth == DepthKind::kNone;
-  if (rgb_only && !src.metric_cad) onboarding.object_diameter_m = options.object_diameter_m;
-  const OnboardedObject object = OnboardMesh(std::move(mesh), onboarding, src.mesh_path);
-  const Sim3d model_from_obj = model_from_mesh * object.obj_from_mesh.Inverse();
-
-  std::unique_ptr<DescriptorExtractor> extractor, template_extractor;
-  if (options.features_dir) {
-    extractor = std::make_unique<NpyDescriptorExtractor>(NpyDescriptorOptions{*options.features_dir, 0});
-    if (!options.template_features_dir) {
-      throw InputError(*options.features_dir, "--features-dir needs --template-features for the template views");
-    }
-    template_extractor =
-        std::make_unique<NpyDescriptorExtractor>(NpyDescriptorOptions{*options.template_features_dir, 0});
-  } else {
-    BuiltinDescriptorOptions descriptor_options;
-    descriptor_options.num_threads = options.tracker.frame.num_threads;
-    extractor = std::make_unique<BuiltinDescriptorExtractor>(descriptor_options);
-  }
-  const TemplateBank bank = TemplateBank::Build(
-      object, template_extractor ? *template_extractor : *extractor, TemplateBankOptions{});
-
-  TrackerOptions tracker_options = options.tracker;
-  tracker_options.frame.metric_scale = src.metric_cad || rgb_only;
-  tracker_options.frame.seed = options.seed;
-  tracker_options.motion.seed = options.seed;
-  Tracker tracker(tracker_options, object, bank, *extractor);
-  FrameEstimator framewise(tracker_options.frame, object, bank);
+  model_options.descriptor_threads = options.tracker.frame.num_threads;
+  model_options.seed = options.seed;
+  const std::shared_ptr<const ObjectModel> model = ObjectModel::FromMesh(src.mesh_path, model_options);
+  const OnboardedObject& object = model->object();
+  const DescriptorExtractor* extractor = &model->extractor();
+  const TrackerOptions tracker_options = DeriveTrackerOptions(*model, options.depth, options.tracker);
+  Tracker tracker(model, tracker_options);
+  FrameEstimator framewise(tracker_options.frame, object, model->bank());
 
   TrackOutput out;
   std::vector<double> frame_seconds(src.im_ids.size(), 0.0);
@@ -509,7 +491,7 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
 
   auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose, double time_s)
       -> std::optional<PoseEstimate> {
-    const Sim3d cam_from_model = pose.first * model_from_obj.Inverse();
+    const Sim3d cam_from_model = model->CamFromModel(pose.first);
     if (!cam_from_model.AllFinite()) return std::nullopt;
     PoseEstimate row;
     row.scene_id = src.scene_id;

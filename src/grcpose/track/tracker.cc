@@ -29,6 +29,11 @@ std::vector<int> TopIndices(const std::vector<double>& values, int k) {
   return order;
 }
 
+const ObjectModel& NonNull(const std::shared_ptr<const ObjectModel>& model) {
+  if (!model) throw std::invalid_argument("Tracker: the object model is null");
+  return *model;
+}
+
 }  // namespace
 
 std::string TrackerOptions::Validate() const {
@@ -40,6 +45,11 @@ std::string TrackerOptions::Validate() const {
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
   return {};
+}
+
+Tracker::Tracker(std::shared_ptr<const ObjectModel> model, const TrackerOptions& options)
+    : Tracker(options, NonNull(model).object(), model->bank(), model->extractor()) {
+  model_ = std::move(model);
 }
 
 Tracker::Tracker(const TrackerOptions& options, const OnboardedObject& object,

@@ -8,6 +8,7 @@
 #include "grcpose/features/descriptor.h"
 #include "grcpose/track/frame_estimator.h"
 #include "grcpose/track/mask_predictor.h"
+#include "grcpose/track/object_model.h"
 #include "grcpose/track/relative_motion.h"
 #include "grcpose/track/surface_memory.h"
 #include "grcpose/track/temporal_filter.h"
@@ -70,7 +71,10 @@ struct SequenceResult {
 
 class Tracker {
  public:
-  // `object`, `bank` and `extractor` must outlive the tracker.
+  // Tracks one object of a shared model (which the tracker keeps alive). Typical options:
+  // DeriveTrackerOptions(*model, frame depth kind, TrackerOptions{}).
+  Tracker(std::shared_ptr<const ObjectModel> model, const TrackerOptions& options);
+  // Lower level: `object`, `bank` and `extractor` must outlive the tracker.
   Tracker(const TrackerOptions& options, const OnboardedObject& object, const TemplateBank& bank,
           const DescriptorExtractor& extractor);
 
@@ -109,6 +113,7 @@ class Tracker {
   // The silhouette of the last MAP pose moved by `motion`, checked against the image.
   MaskPrediction PredictMask(const FrameInput& frame, const RelativeMotionReport& motion) const;
 
+  std::shared_ptr<const ObjectModel> model_;  // null with the lower-level constructor
   TrackerOptions options_;
   const OnboardedObject& object_;
   const TemplateBank& bank_;
