@@ -10,9 +10,11 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
 #include "grcpose/core/rng.h"
 #include "testing/testing.h"
 
@@ -94,6 +96,27 @@ TEST(WriteFileAtomically, FailingWriterKeepsOldFileIntact) {
 
 TEST(WriteFileAtomically, MissingDirectoryIsInputError) {
   EXPECT_THROW(WriteFileAtomically("/nonexistent-dir-grcpose/a.txt", "x"), InputError);
+}
+
+TEST(ParallelFor, RunsEveryIndexOnceForAnyThreadCount) {
+  for (const int threads : {1, 2, 3, 8}) {
+    std::vector<int> hits(37, 0);
+    ParallelFor(37, threads, [&](int i) { hits[i] += 1; });
+    for (int i = 0; i < 37; ++i) EXPECT_EQ(hits[i], 1) << "index " << i << ", threads " << threads;
+  }
+  int calls = 0;
+  ParallelFor(0, 4, [&](int) { ++calls; });
+  EXPECT_EQ(calls, 0);
+}
+
+TEST(ParallelFor, RethrowsTheFirstErrorAfterAllWorkersStop) {
+  for (const int threads : {1, 2, 4}) {
+    EXPECT_THROW(ParallelFor(100, threads,
+                             [](int i) {
+                               if (i == 5) throw std::runtime_error("five");
+                             }),
+                 std::runtime_error);
+  }
 }
 
 }  // namespace

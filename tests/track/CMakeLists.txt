@@ -1,4 +1,5 @@
 grcpose_test(test_track_temporal
   SOURCES temporal_filter_test.cc relative_motion_test.cc surface_memory_test.cc
   DEPS grcpose_track_temporal)
-grcpose_test(test_track SOURCES track_testing.cc pipeline_test.cc tracker_test.cc DEPS grcpose_track)
+grcpose_test(test_track SOURCES track_testing.cc pipeline_test.cc tracker_test.cc object_model_test.cc
+  DEPS grcpose_track)

@@ -1,3 +1,3 @@
 grcpose_module(core
-  SOURCES error.cc rng.cc atomic_file.cc allocator.cc
-  DEPS fmt::fmt)
+  SOURCES error.cc rng.cc atomic_file.cc allocator.cc parallel.cc
+  DEPS fmt::fmt Threads::Threads)
