@@ -1,0 +1,376 @@
+#include "grcpose/refine/refine.h"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+
+#include "grcpose/core/error.h"
+#include "grcpose/refine/refine_terms.h"
+#include "grcpose/render/rasterizer.h"
+
+namespace grcpose {
+namespace {
+
+using refine_detail::Correspondences;
+using refine_detail::FrameData;
+using refine_detail::Mat7;
+using refine_detail::TermEvaluation;
+
+double MillisecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+}  // namespace
+
+namespace refine_detail {
+
+std::array<Vec3, 8> BoxCorners(const Mesh& mesh) {
+  Eigen::AlignedBox3d box;
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    if (v.allFinite()) box.extend(v.cast<double>());
+  }
+  std::array<Vec3, 8> corners;
+  for (int k = 0; k < 8; ++k)
+    corners[k] = box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(k));
+  return corners;
+}
+
+// Image box (continuous coordinates) of the projected bounding box; nullopt when a corner is
+// behind the camera.
+std::optional<cv::Rect2d> ProjectedBox(const std::array<Vec3, 8>& corners_in_obj,
+                                       const Sim3d& cam_from_obj, const PinholeCamera& camera) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (const Vec3& corner : corners_in_obj) {
+    const std::optional<Vec2> uv = camera.Project(cam_from_obj * corner);
+    if (!uv || !uv->allFinite()) return std::nullopt;
+    x0 = std::min(x0, uv->x());
+    y0 = std::min(y0, uv->y());
+    x1 = std::max(x1, uv->x());
+    y1 = std::max(y1, uv->y());
+  }
+  return cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
+}
+
+ActiveTerms FindActiveTerms(const RefineInput& input) {
+  const cv::Size size(input.camera.width, input.camera.height);
+  ActiveTerms active;
+  active.sil = !input.mask.empty() && input.mask.type() == CV_8U && input.mask.size() == size;
+  active.depth = !input.depth.empty() && input.depth.type() == CV_32F && input.depth.size() == size;
+  // Colour alone does not constrain a pose well enough (it drifts on uniform regions), so it
+  // is used only beside a silhouette or depth term.
+  active.rgb = (active.sil || active.depth) && !input.bgr.empty() && input.bgr.type() == CV_8UC3 &&
+               input.bgr.size() == size && input.mesh->HasAppearance();
+  return active;
+}
+
+// The SDF / chromaticity region: the projected box at the start grown by half its size (pose
+// updates are small) and 16 px, clipped to the image.
+FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, const cv::Rect2d& box) {
+  FrameData frame;
+  frame.camera = input.camera;
+  const double margin_x = 0.5 * box.width + 16, margin_y = 0.5 * box.height + 16;
+  const cv::Rect grown(static_cast<int>(std::floor(box.x - margin_x)),
+                       static_cast<int>(std::floor(box.y - margin_y)),
+                       static_cast<int>(std::ceil(box.width + 2 * margin_x)),
+                       static_cast<int>(std::ceil(box.height + 2 * margin_y)));
+  frame.roi = grown & cv::Rect(0, 0, input.camera.width, input.camera.height);
+  if (frame.roi.width < 2 || frame.roi.height < 2) return frame;
+  if (active.sil) frame.sdf_px = refine_detail::MaskSignedDistance(input.mask, frame.roi);
+  if (active.depth) frame.depth_m = input.depth;
+  if (active.rgb) {
+    refine_detail::ChromaticityImages(input.bgr, frame.roi, &frame.chroma_r, &frame.chroma_g);
+  }
+  return frame;
+}
+
+namespace {
+
+void AddContourPoints(const RenderBuffers& buffers, double target_px, int max_points,
+                      Correspondences* set) {
+  std::vector<Vec3> contour;
+  const cv::Mat& mask = buffers.mask;
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* row = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x) {
+      if (!row[x]) continue;
+      const bool boundary = x == 0 || y == 0 || x + 1 == mask.cols || y + 1 == mask.rows ||
+                            !row[x - 1] || !row[x + 1] || !mask.ptr<uint8_t>(y - 1)[x] ||
+                            !mask.ptr<uint8_t>(y + 1)[x];
+      if (boundary) {
+        const cv::Vec3f& p = buffers.object_coords.at<cv::Vec3f>(y, x);
+        contour.emplace_back(p[0], p[1], p[2]);
+      }
+    }
+  }
+  const double stride = std::max(1.0, static_cast<double>(contour.size()) / max_points);
+  for (double k = 0; k < static_cast<double>(contour.size()); k += stride) {
+    set->contour.push_back({contour[static_cast<size_t>(k)], target_px});
+  }
+}
+
+// Fills the measurement of one surface point at `cam_from_obj` (the pose of the render).
+void Associate(const FrameData& frame, const Sim3d& cam_from_obj, const RefineOptions& options,
+               refine_detail::SurfacePoint* sp) {
+  const Vec3 p = cam_from_obj * sp->point_in_obj;
+  const std::optional<Vec2> uv = frame.camera.Project(p);
+  if (!uv) return;
+  refine_detail::BilinearSample s;
+  if (!frame.depth_m.empty() &&
+      refine_detail::SampleBilinear(frame.depth_m, cv::Point(0, 0), *uv, true, &s) &&
+      std::abs(s.value - p.z()) <= options.gate_depth_m) {
+    sp->has_depth = true;
+    sp->measured_in_cam = frame.camera.Unproject(*uv, s.value);
+  }
+  if (sp->has_color &&
+      !refine_detail::SampleBilinear(frame.chroma_r, frame.roi.tl(), *uv, false, &s)) {
+    sp->has_color = false;
+  }
+}
+
+}  // namespace
+
+std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
+                                                    const FrameData& frame,
+                                                    const Sim3d& cam_from_obj) {
+  const RefineOptions& options = *builder.options;
+  const std::optional<cv::Rect2d> box =
+      ProjectedBox(builder.corners_in_obj, cam_from_obj, frame.camera);
+  if (!box || box->width < 1 || box->height < 1) return std::nullopt;
+  const double pad = 2 + 0.05 * std::max(box->width, box->height);
+  const double crop_w = box->width + 2 * pad, crop_h = box->height + 2 * pad;
+  const double shrink = std::max(1.0, std::max(crop_w, crop_h) / options.max_render_px);
+  const int out_w = std::max(2, static_cast<int>(std::ceil(crop_w / shrink)));
+  const int out_h = std::max(2, static_cast<int>(std::ceil(crop_h / shrink)));
+  const unsigned outputs = kRenderMask | kRenderObjectCoords | kRenderNormals |
+                           (builder.active->rgb ? unsigned{kRenderColor} : 0u);
+  const RenderBuffers buffers =
+      RenderRoi(*builder.input->mesh, cam_from_obj, frame.camera, box->x - pad, box->y - pad,
+                crop_w, crop_h, out_w, out_h, outputs);
+
+  Correspondences set;
+  // A render pixel centre lies half a render pixel inside the rendered boundary, i.e. at SDF
+  // -0.5 (crop_w / out_w) frame px when the pose is right.
+  if (!frame.sdf_px.empty()) {
+    AddContourPoints(buffers, -0.5 * crop_w / out_w, options.max_contour_points, &set);
+  }
+  const int covered = cv::countNonZero(buffers.mask);
+  const int stride =
+      std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(covered) /
+                                                       std::max(1, options.max_surface_points)))));
+  const Mat3 obj_from_cam_rotation = cam_from_obj.rotation.transpose();
+  for (int y = stride / 2; y < out_h; y += stride) {
+    for (int x = stride / 2; x < out_w; x += stride) {
+      if (!buffers.mask.at<uint8_t>(y, x)) continue;
+      const cv::Vec3f& p = buffers.object_coords.at<cv::Vec3f>(y, x);
+      const cv::Vec3f& n = buffers.normals.at<cv::Vec3f>(y, x);
+      refine_detail::SurfacePoint sp;
+      sp.point_in_obj = Vec3(p[0], p[1], p[2]);
+      sp.normal_in_obj = obj_from_cam_rotation * Vec3(n[0], n[1], n[2]);
+      if (builder.active->rgb) {
+        const cv::Vec3b& c = buffers.color.at<cv::Vec3b>(y, x);
+        sp.has_color = true;
+        sp.model_chroma = refine_detail::Chromaticity(c[0], c[1], c[2]);
+      }
+      Associate(frame, cam_from_obj, options, &sp);
+      if (!sp.has_depth && !sp.has_color) continue;
+      set.num_depth += sp.has_depth;
+      set.num_color += sp.has_color;
+      set.surface.push_back(sp);
+    }
+  }
+  if (set.contour.empty() && set.surface.empty()) return std::nullopt;
+  return set;
+}
+
+}  // namespace refine_detail
+
+namespace {
+
+using refine_detail::ActiveTerms;
+using refine_detail::BoxCorners;
+using refine_detail::BuildCorrespondences;
+using refine_detail::FindActiveTerms;
+using refine_detail::PrepareFrame;
+using refine_detail::ProjectedBox;
+using refine_detail::SetBuilder;
+
+struct Objective {
+  const FrameData* frame;
+  const RefineOptions* options;
+  refine_detail::TermScales scales;
+  refine_detail::PriorScales prior_scales;
+  Sim3d start;
+  std::optional<Sim3d> temporal;
+
+  // l_meas (and, with priors, L_refine) with per-term values.
+  TermEvaluation Evaluate(const Correspondences& set, const Sim3d& pose, bool with_derivatives,
+                          bool with_priors, RefineTerms* terms) const {
+    const RefineOptions& o = *options;
+    const TermEvaluation sil =
+        refine_detail::EvaluateSilhouette(*frame, set, pose, scales, with_derivatives);
+    const TermEvaluation depth =
+        refine_detail::EvaluateDepth(*frame, set, pose, scales, with_derivatives);
+    const TermEvaluation p2pl =
+        refine_detail::EvaluatePointToPlane(*frame, set, pose, scales, with_derivatives);
+    const TermEvaluation rgb =
+        refine_detail::EvaluateColor(*frame, set, pose, scales, with_derivatives);
+    TermEvaluation total;
+    total.Add(sil, o.w_sil);
+    total.Add(depth, o.w_depth);
+    total.Add(p2pl, o.w_p2pl);
+    total.Add(rgb, o.w_rgb);
+    RefineTerms t{sil.loss, depth.loss, p2pl.loss, rgb.loss, 0, 0};
+    if (with_priors) {
+      const TermEvaluation delta = refine_detail::EvaluatePosePrior(pose, start, prior_scales);
+      total.Add(delta, o.w_delta);
+      t.delta = delta.loss;
+      if (temporal) {
+        const TermEvaluation temp = refine_detail::EvaluatePosePrior(pose, *temporal, prior_scales);
+        total.Add(temp, o.w_temp);
+        t.temp = temp.loss;
+      }
+    }
+    if (terms) *terms = t;
+    return total;
+  }
+};
+
+// Levenberg-Marquardt on one correspondence set: up to `steps` steps from *pose, each accepted
+// only when L_refine decreases. Returns the steps run.
+int RunLm(const Objective& objective, const Correspondences& set, int steps, double* lambda,
+          Sim3d* pose) {
+  TermEvaluation current = objective.Evaluate(set, *pose, true, true, nullptr);
+  const bool fix_scale = !objective.options->estimate_scale;
+  int run = 0;
+  for (; run < steps && *lambda < 1e10; ++run) {
+    Mat7 damped = current.hessian;
+    for (int k = 0; k < 7; ++k) damped(k, k) += *lambda * std::max(current.hessian(k, k), 1e-9);
+    Vec7 gradient = current.gradient;
+    if (fix_scale) {
+      damped.row(6).setZero();
+      damped.col(6).setZero();
+      damped(6, 6) = 1;
+      gradient(6) = 0;
+    }
+    const Vec7 step = -damped.ldlt().solve(gradient);
+    if (!step.allFinite()) break;
+    const Sim3d candidate = refine_detail::PerturbLeft(*pose, step);
+    const TermEvaluation next = objective.Evaluate(set, candidate, true, true, nullptr);
+    if (next.loss < current.loss) {
+      *pose = candidate;
+      current = next;
+      *lambda = std::max(*lambda * 0.3, 1e-7);
+    } else {
+      *lambda *= 10;
+    }
+  }
+  return run;
+}
+
+}  // namespace
+
+std::string RefineOptions::Validate() const {
+  if (iterations < 0) return "iterations must be >= 0";
+  if (steps_per_render < 1) return "steps_per_render must be >= 1";
+  for (const double w : {w_sil, w_depth, w_p2pl, w_rgb, w_delta, w_temp}) {
+    if (!std::isfinite(w) || w < 0) return "term weights must be finite and >= 0";
+  }
+  for (const double d :
+       {huber_depth_m, huber_p2pl_m, huber_rgb, huber_sil_px, gate_depth_m, gate_sil_px,
+        prior_rotation_rad, prior_translation_fraction, prior_log_scale}) {
+    if (!std::isfinite(d) || d <= 0) return "Huber thresholds, gates and prior scales must be > 0";
+  }
+  if (max_surface_points < 1 || max_contour_points < 1) return "point budgets must be >= 1";
+  if (max_render_px < 8) return "max_render_px must be >= 8";
+  return {};
+}
+
+RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_obj,
+                        const RefineOptions& options) {
+  if (const std::string error = options.Validate(); !error.empty()) {
+    throw OptionsError("RefineOptions: " + error);
+  }
+  RefineResult result;
+  result.cam_from_obj = start_cam_from_obj;
+  const auto fail = [&](const char* why) {
+    result.message = why;
+    return result;
+  };
+  if (options.iterations == 0) return fail("0 iterations");
+  if (!input.mesh || input.mesh->vertices.empty() || input.mesh->faces.empty()) {
+    return fail("no mesh");
+  }
+  if (!input.camera.Validate().empty()) return fail("invalid camera");
+  if (!start_cam_from_obj.AllFinite() || !(start_cam_from_obj.scale > 0)) {
+    return fail("non-finite start pose");
+  }
+  const ActiveTerms active = FindActiveTerms(input);
+  if (!active.Any()) return fail("no measurement term (no mask, no depth)");
+
+  auto clock = std::chrono::steady_clock::now();
+  const SetBuilder builder{&input, &options, &active, BoxCorners(*input.mesh)};
+  const std::optional<cv::Rect2d> box =
+      ProjectedBox(builder.corners_in_obj, start_cam_from_obj, input.camera);
+  if (!box) return fail("object behind the camera");
+  const FrameData frame = PrepareFrame(input, active, *box);
+  result.ms_prepare = MillisecondsSince(clock);
+
+  Objective objective{&frame, &options, {}, {}, start_cam_from_obj, input.cam_from_obj_temporal};
+  objective.scales = {options.huber_sil_px, options.gate_sil_px,  options.huber_depth_m,
+                      options.huber_p2pl_m, options.gate_depth_m, options.huber_rgb};
+  const double diagonal =
+      (builder.corners_in_obj[0] - builder.corners_in_obj[7]).norm() * start_cam_from_obj.scale;
+  objective.prior_scales = {options.prior_rotation_rad,
+                            std::max(1e-9, options.prior_translation_fraction * diagonal),
+                            options.prior_log_scale};
+
+  Sim3d pose = start_cam_from_obj;
+  std::optional<Correspondences> first_set;
+  double lambda = 1e-3;
+  while (result.iterations < options.iterations) {
+    clock = std::chrono::steady_clock::now();
+    const std::optional<Correspondences> set = BuildCorrespondences(builder, frame, pose);
+    result.ms_render += MillisecondsSince(clock);
+    ++result.renders;
+    if (!set) break;
+    if (!first_set) first_set = set;
+    clock = std::chrono::steady_clock::now();
+    const int steps = std::min(options.steps_per_render, options.iterations - result.iterations);
+    const int run = RunLm(objective, *set, steps, &lambda, &pose);
+    result.ms_solve += MillisecondsSince(clock);
+    result.iterations += run;
+    if (run < steps) break;  // damping exhausted: converged
+  }
+  if (!first_set) return fail("no correspondences at the start pose");
+
+  result.num_contour_points = static_cast<int>(first_set->contour.size());
+  result.num_depth_points = first_set->num_depth;
+  result.num_color_points = first_set->num_color;
+  result.loss_before =
+      objective.Evaluate(*first_set, start_cam_from_obj, false, false, &result.terms_before).loss;
+  result.loss_after = objective.Evaluate(*first_set, pose, false, false, &result.terms_after).loss;
+  if (!(result.loss_after <= result.loss_before) || !pose.AllFinite()) {
+    result.loss_after = result.loss_before;
+    result.terms_after = result.terms_before;
+    return fail("l_meas did not decrease");
+  }
+  result.terms_after.delta =
+      refine_detail::EvaluatePosePrior(pose, start_cam_from_obj, objective.prior_scales).loss;
+  if (input.cam_from_obj_temporal) {
+    result.terms_before.temp =
+        refine_detail::EvaluatePosePrior(start_cam_from_obj, *input.cam_from_obj_temporal,
+                                         objective.prior_scales)
+            .loss;
+    result.terms_after.temp =
+        refine_detail::EvaluatePosePrior(pose, *input.cam_from_obj_temporal, objective.prior_scales)
+            .loss;
+  }
+  result.accepted = true;
+  result.cam_from_obj = pose;
+  return result;
+}
+
+}  // namespace grcpose

@@ -1,0 +1,79 @@
+#pragma once
+
+// Dense measurement refinement of one pose (paper Appendix "Dense measurement and bounded
+// refinement", eq. A7 in the LaTeX numbering; Algorithm 1 lines 16-18):
+//   l_meas   = 0.05 l_sil + 3 l_depth + 3 l_p2pl + 0.15 l_rgb,
+//   L_refine = l_meas + 0.1 l_delta + 0.05 l_temp,
+// minimised by Levenberg-Marquardt from the parent pose, and accepted only when l_meas does not
+// increase. The paper runs Adam on a GPU rasterizer; here one CPU ROI render per outer
+// iteration gives fixed model points and LM runs on them (as ICG), with analytic Jacobians.
+
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+
+#include "grcpose/geometry/camera.h"
+#include "grcpose/geometry/sim3.h"
+#include "grcpose/mesh/mesh.h"
+
+namespace grcpose {
+
+// One frame's measurements; nothing is copied, the images must outlive the call.
+struct RefineInput {
+  PinholeCamera camera;
+  cv::Mat mask;   // CV_8U, nonzero = object (empty: no silhouette term)
+  cv::Mat depth;  // CV_32F metres, measured depth only, 0 = no reading (empty: no depth terms)
+  cv::Mat bgr;    // CV_8UC3 (colour term; used only with a mesh that has appearance)
+  const Mesh* mesh = nullptr;  // object mesh in the object frame
+  // Prediction from the previous frame's motion edge, for l_temp (optional).
+  std::optional<Sim3d> cam_from_obj_temporal;
+};
+
+struct RefineOptions {
+  int iterations = 10;          // LM steps; paper settings 0/10/20/40/100 (0 = return the start)
+  int steps_per_render = 5;     // LM steps on one correspondence set before re-rendering
+  bool estimate_scale = false;  // free scale (generated mesh with measured depth)
+  // Paper weights (eq. A7).
+  double w_sil = 0.05, w_depth = 3, w_p2pl = 3, w_rgb = 0.15, w_delta = 0.1, w_temp = 0.05;
+  // Huber thresholds: paper for depth (10 mm), p2pl (5 mm), chromaticity (0.10); the silhouette
+  // threshold is ours (px of the frame).
+  double huber_depth_m = 0.010, huber_p2pl_m = 0.005, huber_rgb = 0.10, huber_sil_px = 2.0;
+  // Gates: a depth or p2pl residual beyond gate_depth_m (occluder, background) and a silhouette
+  // residual beyond gate_sil_px count as outliers at a constant cost.
+  double gate_depth_m = 0.05, gate_sil_px = 20.0;
+  // Scales of l_delta / l_temp: rotation in rad, translation as a fraction of the object's
+  // bounding-box diagonal in the camera, log scale. Rotation and translation follow the
+  // paper's bounded residual (8 deg; 1.5 cm is about 0.1 of a typical object); the scale of a
+  // generated mesh is not known to 10%, so its prior is weak.
+  double prior_rotation_rad = 0.14, prior_translation_fraction = 0.1, prior_log_scale = 1.0;
+  int max_surface_points = 400;  // sparse sets: surface points (depth, p2pl, rgb)
+  int max_contour_points = 200;  //              silhouette contour points
+  int max_render_px = 160;       // longer side of the correspondence render
+  std::string Validate() const;  // empty when valid
+};
+
+// Per-term values of the loss (each normalised as described in refine_terms.h).
+struct RefineTerms {
+  double sil = 0, depth = 0, p2pl = 0, rgb = 0, delta = 0, temp = 0;
+};
+
+struct RefineResult {
+  Sim3d cam_from_obj;      // refined; the start when rejected
+  double loss_before = 0;  // l_meas at the start and at the refined pose, on the correspondence
+  double loss_after = 0;   // set of the first render (accept rule: after <= before)
+  RefineTerms terms_before, terms_after;
+  int iterations = 0;  // LM steps run
+  int renders = 0;
+  bool accepted = false;  // false: the start is returned
+  int num_contour_points = 0, num_depth_points = 0, num_color_points = 0;  // first set
+  double ms_prepare = 0, ms_render = 0, ms_solve = 0;  // SDF/chroma, renders+sets, LM
+  std::string message;                                 // why the start was returned, when it was
+};
+
+// Refines start_cam_from_obj against the frame's mask, depth and colour. Without any
+// measurement term (no mask and no depth), with a degenerate input or 0 iterations it returns
+// the start with accepted = false. Throws OptionsError when options.Validate() fails.
+RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_obj,
+                        const RefineOptions& options = {});
+
+}  // namespace grcpose
