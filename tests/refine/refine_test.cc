@@ -379,9 +379,11 @@ TEST(MaskSignedDistance, IsZeroBetweenBoundaryPixelsAndSignedOutward) {
   mask(cv::Rect(10, 10, 20, 20)).setTo(255);
   const cv::Mat sdf = refine_detail::MaskSignedDistance(mask, cv::Rect(0, 0, 40, 40));
   EXPECT_NEAR(sdf.at<float>(20, 10), -0.5f, 1e-3);  // first inside column
-  EXPECT_NEAR(sdf.at<float>(20, 9), 0.5f, 1e-3);    // first outside column
-  EXPECT_NEAR(sdf.at<float>(20, 4), 5.5f, 0.05);
-  EXPECT_NEAR(sdf.at<float>(20, 20), -9.5f, 0.05);
+  EXPECT_NEAR(sdf.at<float>(20, 9), 0.5f, 0.05);    // first outside column
+  // Farther away within the 5% of the 3x3 chamfer distance.
+  EXPECT_NEAR(sdf.at<float>(20, 4), 5.5f, 0.05 * 5.5);
+  EXPECT_NEAR(sdf.at<float>(20, 20), -9.5f, 0.05 * 9.5);
+  EXPECT_NEAR(sdf.at<float>(2, 2), std::hypot(8.0f, 8.0f) - 0.5f, 0.05 * 11.3);
 }
 
 }  // namespace

@@ -66,12 +66,13 @@ ActiveTerms FindActiveTerms(const RefineInput& input) {
   return active;
 }
 
-// The SDF / chromaticity region: the projected box at the start grown by half its size (pose
-// updates are small) and 16 px, clipped to the image.
+// The SDF / chromaticity region: the projected box at the start grown by 15% of its size and
+// 16 px (pose updates are small, and the box of the mesh's bounding box is larger than the
+// silhouette), clipped to the image.
 FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, const cv::Rect2d& box) {
   FrameData frame;
   frame.camera = input.camera;
-  const double margin_x = 0.5 * box.width + 16, margin_y = 0.5 * box.height + 16;
+  const double margin_x = 0.15 * box.width + 16, margin_y = 0.15 * box.height + 16;
   const cv::Rect grown(static_cast<int>(std::floor(box.x - margin_x)),
                        static_cast<int>(std::floor(box.y - margin_y)),
                        static_cast<int>(std::ceil(box.width + 2 * margin_x)),

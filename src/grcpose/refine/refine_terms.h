@@ -141,7 +141,7 @@ struct ActiveTerms {
 ActiveTerms FindActiveTerms(const RefineInput& input);
 
 // The SDF / chromaticity region is the projected bounding box `box` (continuous image
-// coordinates) grown by half its size and 16 px, clipped to the image.
+// coordinates) grown by 15% of its size and 16 px, clipped to the image.
 FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, const cv::Rect2d& box);
 
 struct SetBuilder {
