@@ -41,11 +41,12 @@ struct RefineOptions {
   // Gates: a depth or p2pl residual beyond gate_depth_m (occluder, background) and a silhouette
   // residual beyond gate_sil_px count as outliers at a constant cost.
   double gate_depth_m = 0.05, gate_sil_px = 20.0;
-  // Scales of l_delta / l_temp: rotation in rad, translation as a fraction of the object's
-  // bounding-box diagonal in the camera, log scale. Rotation and translation follow the
-  // paper's bounded residual (8 deg; 1.5 cm is about 0.1 of a typical object); the scale of a
-  // generated mesh is not known to 10%, so its prior is weak.
-  double prior_rotation_rad = 0.14, prior_translation_fraction = 0.1, prior_log_scale = 1.0;
+  // Scales of l_delta / l_temp: 0.5 |xi|^2 with rotation in rad, translation in object
+  // bounding-box diagonals (in the camera) and log scale, so that with the paper's weights the
+  // priors only hold directions the measurements leave unconstrained. Tighter scales (e.g.
+  // 0.14 rad, 0.1 diagonals) bias a weakly constrained (round) object towards the start: on the
+  // benchmark blob they leave 1.8 deg of a 5 deg error instead of 0.6 deg.
+  double prior_rotation_rad = 1.0, prior_translation_fraction = 1.0, prior_log_scale = 1.0;
   int max_surface_points = 400;  // sparse sets: surface points (depth, p2pl, rgb)
   int max_contour_points = 200;  //              silhouette contour points
   int max_render_px = 160;       // longer side of the correspondence render

@@ -126,7 +126,7 @@ TermEvaluation EvaluateColor(const FrameData& frame, const Correspondences& set,
 // log(s / s_a) / log_scale], the decoupled tangent distance to the anchor pose in units of
 // the given scales (no Huber: a prior, not a measurement).
 struct PriorScales {
-  double rotation_rad = 0.14, translation = 0.01, log_scale = 0.1;
+  double rotation_rad = 1.0, translation = 0.1, log_scale = 1.0;
 };
 TermEvaluation EvaluatePosePrior(const Sim3d& cam_from_obj, const Sim3d& anchor_cam_from_obj,
                                  const PriorScales& scales);
