@@ -146,6 +146,19 @@ TEST(RefinePose, AcceptRuleNeverReturnsALargerLoss) {
   EXPECT_GT(accepted, 0);
 }
 
+TEST(RefinePose, ObjectCutByTheImageBorderConverges) {
+  Rng rng(TestSeed());
+  Sim3d truth = testing::ObjectPoseInFront();
+  truth.translation.x() = 0.3;  // centre projects to u = 620 of 640
+  const Scene scene = CleanScene(truth);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Sim3d start = testing::PerturbPose(rng, truth, 3 * kDeg, 0.005);
+    const RefineResult result = RefinePose(scene.Input(), start, {});
+    EXPECT_TRUE(result.accepted) << result.message;
+    EXPECT_THAT(result.cam_from_obj, Sim3Near(truth, 1.0, 0.002, 1e-12)) << "trial " << trial;
+  }
+}
+
 TEST(RefinePose, ZeroIterationsReturnTheStart) {
   const Scene scene = CleanScene();
   Rng rng(TestSeed());
@@ -384,6 +397,16 @@ TEST(MaskSignedDistance, IsZeroBetweenBoundaryPixelsAndSignedOutward) {
   EXPECT_NEAR(sdf.at<float>(20, 4), 5.5f, 0.05 * 5.5);
   EXPECT_NEAR(sdf.at<float>(20, 20), -9.5f, 0.05 * 9.5);
   EXPECT_NEAR(sdf.at<float>(2, 2), std::hypot(8.0f, 8.0f) - 0.5f, 0.05 * 11.3);
+  // A mask cut by the ROI edge has no boundary there.
+  const cv::Mat cut = refine_detail::MaskSignedDistance(mask, cv::Rect(15, 15, 20, 20));
+  // Pixel (20, 15) is 5 px below the square's top side, which the ROI cuts off: its nearest
+  // boundary is column 29, 9 px away.
+  EXPECT_NEAR(cut.at<float>(0, 5), -9.5f, 0.05 * 9.5);
+  EXPECT_NEAR(cut.at<float>(5, 14), -0.5f, 1e-3);  // column 29, the last inside
+  // A mask without boundary gives finite distances.
+  const cv::Mat full(30, 30, CV_8U, cv::Scalar(255));
+  const cv::Mat none = refine_detail::MaskSignedDistance(full, cv::Rect(0, 0, 30, 30));
+  EXPECT_TRUE(cv::checkRange(none));
 }
 
 }  // namespace

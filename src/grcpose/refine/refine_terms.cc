@@ -57,12 +57,17 @@ void AddResidual(double r, const Row7& j, double delta, bool with_derivatives,
   out->hessian.noalias() += (psi / (delta * delta)) * j.transpose() * j;
 }
 
-void Normalise(int count, TermEvaluation* out) {
-  if (count <= 0) {
+// Turns the sums into the mean over the points whose measurement was available (see the
+// header); when fewer than half of the set's points are available, the shortfall up to half
+// is charged `capped` each, so moving the object off the data never lowers the loss.
+void Normalise(int set_size, int missing, double capped, TermEvaluation* out) {
+  if (set_size <= 0) {
     *out = TermEvaluation{};
     return;
   }
-  const double inv = 1.0 / count;
+  const int available = set_size - missing, floor = (set_size + 1) / 2;
+  if (available < floor) out->loss += (floor - available) * capped;
+  const double inv = 1.0 / std::max(available, floor);
   out->loss *= inv;
   out->gradient *= inv;
   out->hessian *= inv;
@@ -107,20 +112,21 @@ Vec2 Chromaticity(double b, double g, double r) {
 }
 
 cv::Mat MaskSignedDistance(const cv::Mat& mask, const cv::Rect& roi) {
-  // Boundary pixels: object pixels with a background 4-neighbour, where pixels outside the ROI
-  // count as background (outside the image it is; inside the image but outside the ROI it is
-  // unknown, which the ROI margin keeps away from the object). One distance transform to the
-  // nearest boundary pixel d then gives SDF = -(d + 0.5) inside and d - 0.5 outside, the same
-  // as the two transforms of the mask and its complement at half the cost. The 3x3 chamfer
-  // (axial step 0.955, diagonal 1.369) is within 5% of the Euclidean distance and exact in sign
-  // and zero crossing to 0.05 px, at 60% of the 5x5 mask's time; the silhouette residual needs
-  // its zero level set and a gradient of about unit length, not exact far distances.
-  cv::Mat inside(roi.height + 2, roi.width + 2, CV_8U, cv::Scalar(0));
-  cv::Mat core = inside(cv::Rect(1, 1, roi.width, roi.height));
-  cv::compare(mask(roi), 0, core, cv::CMP_NE);
+  // Boundary pixels: object pixels with a background 4-neighbour. The ROI is padded by
+  // replication, so where the mask is cut by the image (or ROI) edge there is no boundary: what
+  // lies beyond is unknown, and a spurious edge there would pull contour points inward. One
+  // distance transform to the nearest boundary pixel d then gives SDF = -(d + 0.5) inside and
+  // d - 0.5 outside, the same as the two transforms of the mask and its complement at half the
+  // cost. The 3x3 chamfer (axial step 0.955, diagonal 1.369) is within 5% of the Euclidean
+  // distance and exact in sign and zero crossing to 0.05 px, at 60% of the 5x5 mask's time; the
+  // silhouette residual needs its zero level set and a gradient of about unit length, not exact
+  // far distances.
+  cv::Mat inside;
+  cv::compare(mask(roi), 0, inside, cv::CMP_NE);
+  cv::copyMakeBorder(inside, inside, 1, 1, 1, 1, cv::BORDER_REPLICATE);
   cv::Mat eroded;
   cv::erode(inside, eroded, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)),
-            cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+            cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
   cv::Mat not_boundary = (inside == 0) | (eroded != 0);  // distanceTransform measures to zeros
   cv::Mat d;
   cv::distanceTransform(not_boundary, d, cv::DIST_L2, cv::DIST_MASK_3);
@@ -162,12 +168,17 @@ TermEvaluation EvaluateSilhouette(const FrameData& frame, const Correspondences&
   TermEvaluation out;
   if (frame.sdf_px.empty()) return out;
   const double capped = Rho1(scales.gate_sil_px / scales.huber_sil_px);
+  int missing = 0;
   for (const ContourPoint& c : set.contour) {
     const PlacedPoint p = Place(cam_from_obj, c.point_in_obj);
     Vec2 uv;
     BilinearSample s;
     if (!ProjectInto(frame.camera, p.point_in_cam, &uv) ||
         !SampleBilinear(frame.sdf_px, frame.roi.tl(), uv, false, &s)) {
+      ++missing;
+      continue;
+    }
+    if (!(std::abs(s.value - c.target_px) <= scales.gate_sil_px)) {
       out.loss += capped;
       continue;
     }
@@ -175,7 +186,7 @@ TermEvaluation EvaluateSilhouette(const FrameData& frame, const Correspondences&
         s.gradient.transpose() * ProjectionJacobian(frame.camera, p.point_in_cam) * p.d_point;
     AddResidual(s.value - c.target_px, j, scales.huber_sil_px, with_derivatives, &out);
   }
-  Normalise(static_cast<int>(set.contour.size()), &out);
+  Normalise(static_cast<int>(set.contour.size()), missing, capped, &out);
   return out;
 }
 
@@ -185,18 +196,15 @@ TermEvaluation EvaluateDepth(const FrameData& frame, const Correspondences& set,
   TermEvaluation out;
   if (frame.depth_m.empty()) return out;
   const double capped = Rho1(scales.gate_depth_m / scales.huber_depth_m);
-  int holes = 0;
+  int missing = 0;
   for (const SurfacePoint& sp : set.surface) {
     if (!sp.has_depth) continue;
     const PlacedPoint p = Place(cam_from_obj, sp.point_in_obj);
     Vec2 uv;
-    if (!ProjectInto(frame.camera, p.point_in_cam, &uv)) {
-      out.loss += capped;
-      continue;
-    }
     BilinearSample s;
-    if (!SampleBilinear(frame.depth_m, cv::Point(0, 0), uv, true, &s)) {
-      ++holes;
+    if (!ProjectInto(frame.camera, p.point_in_cam, &uv) ||
+        !SampleBilinear(frame.depth_m, cv::Point(0, 0), uv, true, &s)) {
+      ++missing;
       continue;
     }
     const double r = s.value - p.point_in_cam.z();
@@ -209,10 +217,7 @@ TermEvaluation EvaluateDepth(const FrameData& frame, const Correspondences& set,
         p.d_point.row(2);
     AddResidual(r, j, scales.huber_depth_m, with_derivatives, &out);
   }
-  // A depth hole carries no information: such points leave the mean, which would otherwise
-  // push the pose away from holes. The floor N/2 keeps a pose that moves most points into
-  // holes (or off a zero-depth background) from scoring a mean over a few points.
-  Normalise(std::max(set.num_depth - holes, (set.num_depth + 1) / 2), &out);
+  Normalise(set.num_depth, missing, capped, &out);
   return out;
 }
 
@@ -237,7 +242,7 @@ TermEvaluation EvaluatePointToPlane(const FrameData& frame, const Correspondence
     j.leftCols<3>() += -diff.transpose() * Hat(n);
     AddResidual(r, j, scales.huber_p2pl_m, with_derivatives, &out);
   }
-  Normalise(set.num_depth, &out);
+  Normalise(set.num_depth, 0, capped, &out);
   return out;
 }
 
@@ -247,6 +252,7 @@ TermEvaluation EvaluateColor(const FrameData& frame, const Correspondences& set,
   TermEvaluation out;
   if (frame.chroma_r.empty()) return out;
   const double capped = 2 * Rho1(scales.gate_rgb / scales.huber_rgb);
+  int missing = 0;
   for (const SurfacePoint& sp : set.surface) {
     if (!sp.has_color) continue;
     const PlacedPoint p = Place(cam_from_obj, sp.point_in_obj);
@@ -255,7 +261,7 @@ TermEvaluation EvaluateColor(const FrameData& frame, const Correspondences& set,
     if (!ProjectInto(frame.camera, p.point_in_cam, &uv) ||
         !SampleBilinear(frame.chroma_r, frame.roi.tl(), uv, false, &sr) ||
         !SampleBilinear(frame.chroma_g, frame.roi.tl(), uv, false, &sg)) {
-      out.loss += capped;
+      ++missing;
       continue;
     }
     const Mat27 d_uv = ProjectionJacobian(frame.camera, p.point_in_cam) * p.d_point;
@@ -264,7 +270,7 @@ TermEvaluation EvaluateColor(const FrameData& frame, const Correspondences& set,
     AddResidual(sg.value - sp.model_chroma.y(), sg.gradient.transpose() * d_uv, scales.huber_rgb,
                 with_derivatives, &out);
   }
-  Normalise(set.num_color, &out);
+  Normalise(set.num_color, missing, capped, &out);
   return out;
 }
 

@@ -8,10 +8,13 @@
 //   l_term = (1 / N_term) sum_i rho_1(r_i / delta_term),  rho_1 = HuberLoss(., 1),
 // so each term is dimensionless, about 0.5 per point at one threshold of error, whatever its
 // unit (px, m, chromaticity), and the paper's weights 0.05 / 3 / 3 / 0.15 compare like with like.
-// N_term is fixed when the set is built (the points that had a measurement then); a point whose
-// measurement is beyond the gate (or outside the measured region) at the evaluated pose costs
-// the constant rho_1(gate / delta) with zero gradient, so moving points off the data never
-// lowers the loss. Depth holes are the exception (EvaluateDepth).
+// The mean runs over the points of the set whose measurement is available at the evaluated
+// pose: a point that leaves the image or the prepared region, or lands in a depth hole, carries
+// no information and leaves the mean (charging it would push points away from holes and image
+// edges, a bias). A point whose residual is beyond its gate (occluder, background, a wrong
+// mask region) stays in the mean at the constant cost rho_1(gate / delta) with zero gradient.
+// When fewer than half of the set's points are available, the shortfall up to half is charged
+// that constant each, so moving the object off the data never lowers the loss.
 
 #include <Eigen/Core>
 #include <array>
@@ -61,7 +64,8 @@ Vec2 Chromaticity(double b, double g, double r);
 
 // Signed distance (px) of the mask boundary at pixel centres over `roi` of `mask` (nonzero =
 // object): +(d_out - 0.5) outside, -(d_in - 0.5) inside, so the boundary between two pixels is
-// at 0. Pixels outside the image count as background.
+// at 0. Where the mask reaches the edge of `roi` there is no boundary (beyond it is unknown);
+// a mask without a boundary in `roi` gives large finite distances.
 cv::Mat MaskSignedDistance(const cv::Mat& mask, const cv::Rect& roi);
 // The two chromaticity channels of `bgr` over `roi`.
 void ChromaticityImages(const cv::Mat& bgr, const cv::Rect& roi, cv::Mat* chroma_r,
@@ -101,15 +105,15 @@ struct TermEvaluation {
 struct TermScales {
   double huber_sil_px = 2.0, gate_sil_px = 20.0;
   double huber_depth_m = 0.010, huber_p2pl_m = 0.005, gate_depth_m = 0.05;
-  double huber_rgb = 0.10, gate_rgb = 0.5;
+  double huber_rgb = 0.10, gate_rgb = 0.5;  // gate_rgb: only the cost charged below half
 };
 
-// l_sil: r_i = SDF(pi(X_c)) - target_i, px.
+// l_sil: r_i = SDF(pi(X_c)) - target_i, px (gate gate_sil_px).
 TermEvaluation EvaluateSilhouette(const FrameData& frame, const Correspondences& set,
                                   const Sim3d& cam_from_obj, const TermScales& scales,
                                   bool with_derivatives);
-// l_depth: r_i = D(pi(X_c)) - z(X_c), m; D bilinear in the measured depth. Points that land in
-// a hole (a zero among the four pixels) leave the mean: N = max(N_depth - holes, N_depth / 2).
+// l_depth: r_i = D(pi(X_c)) - z(X_c), m; D bilinear in the measured depth (a zero among the
+// four pixels is a hole).
 TermEvaluation EvaluateDepth(const FrameData& frame, const Correspondences& set,
                              const Sim3d& cam_from_obj, const TermScales& scales,
                              bool with_derivatives);
