@@ -240,13 +240,15 @@ struct Objective {
 };
 
 // Levenberg-Marquardt on one correspondence set: up to `steps` steps from *pose, each accepted
-// only when L_refine decreases. Returns the steps run.
+// only when L_refine decreases. Returns the steps run; fewer than `steps` once converged (the
+// damping exhausted, or a step below 1e-10 rad / 1e-10 m, far below pixel noise).
 int RunLm(const Objective& objective, const Correspondences& set, int steps, double* lambda,
           Sim3d* pose) {
   TermEvaluation current = objective.Evaluate(set, *pose, true, true, nullptr);
   const bool fix_scale = !objective.options->estimate_scale;
+  constexpr double kMaxLambda = 1e10, kMinStep = 1e-10;
   int run = 0;
-  for (; run < steps && *lambda < 1e10; ++run) {
+  for (; run < steps && *lambda < kMaxLambda; ++run) {
     Mat7 damped = current.hessian;
     for (int k = 0; k < 7; ++k) damped(k, k) += *lambda * std::max(current.hessian(k, k), 1e-9);
     Vec7 gradient = current.gradient;
@@ -257,7 +259,7 @@ int RunLm(const Objective& objective, const Correspondences& set, int steps, dou
       gradient(6) = 0;
     }
     const Vec7 step = -damped.ldlt().solve(gradient);
-    if (!step.allFinite()) break;
+    if (!step.allFinite() || step.norm() < kMinStep) break;
     const Sim3d candidate = refine_detail::PerturbLeft(*pose, step);
     const TermEvaluation next = objective.Evaluate(set, candidate, true, true, nullptr);
     if (next.loss < current.loss) {
@@ -269,6 +271,37 @@ int RunLm(const Objective& objective, const Correspondences& set, int steps, dou
     }
   }
   return run;
+}
+
+// The accept rule (Algorithm 1, line 17): l_meas at the start and at the refined pose on the
+// same (first) correspondence set; the refined pose only when l_meas did not increase.
+void Accept(const Objective& objective, const Correspondences& first_set, const Sim3d& pose,
+            const std::optional<Sim3d>& temporal, RefineResult* result) {
+  const Sim3d& start = objective.start;
+  result->num_contour_points = static_cast<int>(first_set.contour.size());
+  result->num_depth_points = first_set.num_depth;
+  result->num_color_points = first_set.num_color;
+  result->loss_before =
+      objective.Evaluate(first_set, start, false, false, &result->terms_before).loss;
+  result->loss_after = objective.Evaluate(first_set, pose, false, false, &result->terms_after).loss;
+  if (temporal) {
+    result->terms_before.temp =
+        refine_detail::EvaluatePosePrior(start, *temporal, objective.prior_scales).loss;
+  }
+  if (!(result->loss_after <= result->loss_before) || !pose.AllFinite()) {
+    result->loss_after = result->loss_before;
+    result->terms_after = result->terms_before;
+    result->message = "l_meas did not decrease";
+    return;
+  }
+  result->terms_after.delta =
+      refine_detail::EvaluatePosePrior(pose, start, objective.prior_scales).loss;
+  if (temporal) {
+    result->terms_after.temp =
+        refine_detail::EvaluatePosePrior(pose, *temporal, objective.prior_scales).loss;
+  }
+  result->accepted = true;
+  result->cam_from_obj = pose;
 }
 
 }  // namespace
@@ -320,8 +353,12 @@ RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_ob
   result.ms_prepare = MillisecondsSince(clock);
 
   Objective objective{&frame, &options, {}, {}, start_cam_from_obj, input.cam_from_obj_temporal};
-  objective.scales = {options.huber_sil_px, options.gate_sil_px,  options.huber_depth_m,
-                      options.huber_p2pl_m, options.gate_depth_m, options.huber_rgb};
+  objective.scales.huber_sil_px = options.huber_sil_px;
+  objective.scales.gate_sil_px = options.gate_sil_px;
+  objective.scales.huber_depth_m = options.huber_depth_m;
+  objective.scales.huber_p2pl_m = options.huber_p2pl_m;
+  objective.scales.gate_depth_m = options.gate_depth_m;
+  objective.scales.huber_rgb = options.huber_rgb;
   const double diagonal =
       (builder.corners_in_obj[0] - builder.corners_in_obj[7]).norm() * start_cam_from_obj.scale;
   objective.prior_scales = {options.prior_rotation_rad,
@@ -347,30 +384,7 @@ RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_ob
   }
   if (!first_set) return fail("no correspondences at the start pose");
 
-  result.num_contour_points = static_cast<int>(first_set->contour.size());
-  result.num_depth_points = first_set->num_depth;
-  result.num_color_points = first_set->num_color;
-  result.loss_before =
-      objective.Evaluate(*first_set, start_cam_from_obj, false, false, &result.terms_before).loss;
-  result.loss_after = objective.Evaluate(*first_set, pose, false, false, &result.terms_after).loss;
-  if (!(result.loss_after <= result.loss_before) || !pose.AllFinite()) {
-    result.loss_after = result.loss_before;
-    result.terms_after = result.terms_before;
-    return fail("l_meas did not decrease");
-  }
-  result.terms_after.delta =
-      refine_detail::EvaluatePosePrior(pose, start_cam_from_obj, objective.prior_scales).loss;
-  if (input.cam_from_obj_temporal) {
-    result.terms_before.temp =
-        refine_detail::EvaluatePosePrior(start_cam_from_obj, *input.cam_from_obj_temporal,
-                                         objective.prior_scales)
-            .loss;
-    result.terms_after.temp =
-        refine_detail::EvaluatePosePrior(pose, *input.cam_from_obj_temporal, objective.prior_scales)
-            .loss;
-  }
-  result.accepted = true;
-  result.cam_from_obj = pose;
+  Accept(objective, *first_set, pose, input.cam_from_obj_temporal, &result);
   return result;
 }
 
