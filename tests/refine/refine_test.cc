@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "grcpose/core/error.h"
+#include "grcpose/mesh/mesh.h"
 #include "grcpose/refine/refine_terms.h"
 #include "refine/refine_testing.h"
 #include "testing/testing.h"
@@ -154,6 +155,30 @@ TEST(RefinePose, ObjectCutByTheImageBorderConverges) {
   for (int trial = 0; trial < 3; ++trial) {
     const Sim3d start = testing::PerturbPose(rng, truth, 3 * kDeg, 0.005);
     const RefineResult result = RefinePose(scene.Input(), start, {});
+    EXPECT_TRUE(result.accepted) << result.message;
+    EXPECT_THAT(result.cam_from_obj, Sim3Near(truth, 1.0, 0.002, 1e-12)) << "trial " << trial;
+  }
+}
+
+// The shared YCB mustard bottle (15.7k faces, uniform grey vertex colours, so the colour term
+// carries no information): measured depth and mask of the true pose, starts 5 deg / 1 cm off,
+// default 10 iterations.
+TEST(RefinePose, RealMeshConvergesOnCleanRgbd) {
+  const Mesh mesh =
+      LoadMesh(testing::SharedDataPath("meshes/ycb_mustard_bottle/mustard_bottle.obj"));
+  const PinholeCamera camera = testing::VgaCamera();
+  const Sim3d truth = testing::ObjectPoseInFront();
+  const testing::SyntheticFrame frame = testing::RenderSyntheticFrame(mesh, truth, camera);
+  RefineInput input;
+  input.camera = camera;
+  input.mask = frame.mask;
+  input.depth = frame.depth;
+  input.bgr = frame.bgr;
+  input.mesh = &mesh;
+  Rng rng(TestSeed());
+  for (int trial = 0; trial < 3; ++trial) {
+    const Sim3d start = testing::PerturbPose(rng, truth, 5 * kDeg, 0.01);
+    const RefineResult result = RefinePose(input, start, {});
     EXPECT_TRUE(result.accepted) << result.message;
     EXPECT_THAT(result.cam_from_obj, Sim3Near(truth, 1.0, 0.002, 1e-12)) << "trial " << trial;
   }
