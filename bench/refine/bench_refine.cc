@@ -44,19 +44,23 @@ struct Problem {
   std::vector<Sim3d> starts;  // 5 deg and 1 cm off
 };
 
-Problem MakeProblem(const Mesh& mesh) {
+// Starts `angle_deg` and `shift_mm` off the truth (16 of them, cycled).
+Problem MakeProblem(const Mesh& mesh, double angle_deg = 5, double shift_mm = 10) {
   Problem problem;
   problem.frame = testing::RenderSyntheticFrame(mesh, problem.truth, problem.camera);
   Rng rng(5, 0, "bench_refine_starts");
   for (int k = 0; k < 16; ++k) {
-    problem.starts.push_back(testing::PerturbPose(rng, problem.truth, 5 * kDeg, 0.01));
+    problem.starts.push_back(
+        testing::PerturbPose(rng, problem.truth, angle_deg * kDeg, 1e-3 * shift_mm));
   }
   return problem;
 }
 
-// args: iterations, with depth (1) or RGB-only (0).
+// args: iterations, with depth (1) or RGB-only (0), optionally the start's angle (deg) and
+// shift (mm), 5 and 10 by default. success_rate: within 2 deg and 5 mm of the truth.
 void RefineFrame(benchmark::State& state, const Mesh& mesh) {
-  const Problem problem = MakeProblem(mesh);
+  const Problem problem =
+      state.range(2) > 0 ? MakeProblem(mesh, state.range(2), state.range(3)) : MakeProblem(mesh);
   RefineInput input;
   input.camera = problem.camera;
   input.mask = problem.frame.mask;
@@ -65,7 +69,7 @@ void RefineFrame(benchmark::State& state, const Mesh& mesh) {
   input.mesh = &mesh;
   RefineOptions options;
   options.iterations = static_cast<int>(state.range(0));
-  double rot_err = 0, trans_err = 0, start_rot = 0, start_trans = 0, accepted = 0;
+  double rot_err = 0, trans_err = 0, start_rot = 0, start_trans = 0, accepted = 0, success = 0;
   double ms_prepare = 0, ms_render = 0, ms_solve = 0;
   RefineTerms terms;
   size_t frames = 0;
@@ -78,6 +82,8 @@ void RefineFrame(benchmark::State& state, const Mesh& mesh) {
     start_rot += RotationDistance(start, problem.truth) / kDeg;
     start_trans += 1e3 * TranslationDistance(start, problem.truth);
     accepted += result.accepted;
+    success += RotationDistance(result.cam_from_obj, problem.truth) <= 2 * kDeg &&
+               TranslationDistance(result.cam_from_obj, problem.truth) <= 0.005;
     ms_prepare += result.ms_prepare;
     ms_render += result.ms_render;
     ms_solve += result.ms_solve;
@@ -93,6 +99,7 @@ void RefineFrame(benchmark::State& state, const Mesh& mesh) {
   state.counters["start_rot_deg"] = start_rot / n;
   state.counters["start_trans_mm"] = start_trans / n;
   state.counters["accepted_rate"] = accepted / n;
+  state.counters["success_rate"] = success / n;
   state.counters["ms_prepare"] = ms_prepare / n;
   state.counters["ms_render"] = ms_render / n;
   state.counters["ms_solve"] = ms_solve / n;
@@ -105,12 +112,14 @@ void RefineFrame(benchmark::State& state, const Mesh& mesh) {
 void BM_RefineBox(benchmark::State& state) { RefineFrame(state, Box()); }
 void BM_RefineBlob15k(benchmark::State& state) { RefineFrame(state, Blob15k()); }
 BENCHMARK(BM_RefineBox)
-    ->ArgsProduct({{10, 20, 40, 100}, {1}})
-    ->Args({10, 0})
+    ->ArgsProduct({{10, 20, 40, 100}, {1}, {0}, {0}})
+    ->Args({10, 0, 0, 0})
+    ->ArgsProduct({{20, 40}, {1}, {15, 30}, {30}})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RefineBlob15k)
-    ->ArgsProduct({{10, 20, 40, 100}, {1}})
-    ->Args({10, 0})
+    ->ArgsProduct({{10, 20, 40, 100}, {1}, {0}, {0}})
+    ->Args({10, 0, 0, 0})
+    ->ArgsProduct({{20, 40}, {1}, {15, 30}, {30}})
     ->Unit(benchmark::kMillisecond);
 
 // One evaluation (value, gradient and Hessian) of each term on one correspondence set: the

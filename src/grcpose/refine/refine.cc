@@ -273,17 +273,36 @@ int RunLm(const Objective& objective, const Correspondences& set, int steps, dou
   return run;
 }
 
-// The accept rule (Algorithm 1, line 17): l_meas at the start and at the refined pose on the
-// same (first) correspondence set; the refined pose only when l_meas did not increase.
-void Accept(const Objective& objective, const Correspondences& first_set, const Sim3d& pose,
+RefineTerms Mean(const RefineTerms& a, const RefineTerms& b) {
+  return {0.5 * (a.sil + b.sil), 0.5 * (a.depth + b.depth), 0.5 * (a.p2pl + b.p2pl),
+          0.5 * (a.rgb + b.rgb), 0.5 * (a.delta + b.delta), 0.5 * (a.temp + b.temp)};
+}
+
+// l_meas of `pose` on the sets rendered at the start and at the refined pose (the mean of the
+// two; the first alone when there is no final set). Both poses are scored on the same sets,
+// and each set favours its own pose, so neither pose gets an advantage from the choice of set.
+double AcceptanceLoss(const Objective& objective, const Correspondences& first_set,
+                      const std::optional<Correspondences>& final_set, const Sim3d& pose,
+                      RefineTerms* terms) {
+  const double first = objective.Evaluate(first_set, pose, false, false, terms).loss;
+  if (!final_set) return first;
+  RefineTerms final_terms;
+  const double last = objective.Evaluate(*final_set, pose, false, false, &final_terms).loss;
+  *terms = Mean(*terms, final_terms);
+  return 0.5 * (first + last);
+}
+
+// The accept rule (Algorithm 1, line 17): the refined pose only when l_meas did not increase.
+void Accept(const Objective& objective, const Correspondences& first_set,
+            const std::optional<Correspondences>& final_set, const Sim3d& pose,
             const std::optional<Sim3d>& temporal, RefineResult* result) {
   const Sim3d& start = objective.start;
   result->num_contour_points = static_cast<int>(first_set.contour.size());
   result->num_depth_points = first_set.num_depth;
   result->num_color_points = first_set.num_color;
   result->loss_before =
-      objective.Evaluate(first_set, start, false, false, &result->terms_before).loss;
-  result->loss_after = objective.Evaluate(first_set, pose, false, false, &result->terms_after).loss;
+      AcceptanceLoss(objective, first_set, final_set, start, &result->terms_before);
+  result->loss_after = AcceptanceLoss(objective, first_set, final_set, pose, &result->terms_after);
   if (temporal) {
     result->terms_before.temp =
         refine_detail::EvaluatePosePrior(start, *temporal, objective.prior_scales).loss;
@@ -383,8 +402,15 @@ RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_ob
     if (run < steps) break;  // damping exhausted: converged
   }
   if (!first_set) return fail("no correspondences at the start pose");
+  std::optional<Correspondences> final_set;
+  if (pose.AllFinite()) {
+    clock = std::chrono::steady_clock::now();
+    final_set = BuildCorrespondences(builder, frame, pose);
+    result.ms_render += MillisecondsSince(clock);
+    ++result.renders;
+  }
 
-  Accept(objective, *first_set, pose, input.cam_from_obj_temporal, &result);
+  Accept(objective, *first_set, final_set, pose, input.cam_from_obj_temporal, &result);
   return result;
 }
 

@@ -59,12 +59,14 @@ struct RefineTerms {
 };
 
 struct RefineResult {
-  Sim3d cam_from_obj;      // refined; the start when rejected
-  double loss_before = 0;  // l_meas at the start and at the refined pose, on the correspondence
-  double loss_after = 0;   // set of the first render (accept rule: after <= before)
+  Sim3d cam_from_obj;  // refined; the start when rejected
+  // l_meas at the start and at the refined pose, each the mean over the correspondence sets
+  // rendered at the start and at the refined pose (accept rule: after <= before).
+  double loss_before = 0;
+  double loss_after = 0;
   RefineTerms terms_before, terms_after;
-  int iterations = 0;  // LM steps run
-  int renders = 0;
+  int iterations = 0;     // LM steps run
+  int renders = 0;        // correspondence renders, the final one for the accept rule included
   bool accepted = false;  // false: the start is returned
   int num_contour_points = 0, num_depth_points = 0, num_color_points = 0;  // first set
   double ms_prepare = 0, ms_render = 0, ms_solve = 0;  // SDF/chroma, renders+sets, LM
