@@ -69,6 +69,7 @@ void RefineFrame(benchmark::State& state, const Mesh& mesh) {
   input.mesh = &mesh;
   RefineOptions options;
   options.iterations = static_cast<int>(state.range(0));
+  options.closed_surface = IsClosedOutwardSurface(mesh);
   double rot_err = 0, trans_err = 0, start_rot = 0, start_trans = 0, accepted = 0, success = 0;
   double ms_prepare = 0, ms_render = 0, ms_solve = 0;
   RefineTerms terms;
@@ -98,6 +99,7 @@ void RefineFrame(benchmark::State& state, const Mesh& mesh) {
   state.counters["trans_err_mm"] = trans_err / n;
   state.counters["start_rot_deg"] = start_rot / n;
   state.counters["start_trans_mm"] = start_trans / n;
+  state.counters["closed"] = options.closed_surface;
   state.counters["accepted_rate"] = accepted / n;
   state.counters["success_rate"] = success / n;
   state.counters["ms_prepare"] = ms_prepare / n;

@@ -147,9 +147,11 @@ std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
   const int out_h = std::max(2, static_cast<int>(std::ceil(crop_h / shrink)));
   const unsigned outputs = kRenderMask | kRenderObjectCoords | kRenderNormals |
                            (builder.active->rgb ? unsigned{kRenderColor} : 0u);
+  RenderOptions render_options;
+  render_options.closed_surfaces = options.closed_surface;
   const RenderBuffers buffers =
       RenderRoi(*builder.input->mesh, cam_from_obj, frame.camera, box->x - pad, box->y - pad,
-                crop_w, crop_h, out_w, out_h, outputs);
+                crop_w, crop_h, out_w, out_h, outputs, render_options);
 
   Correspondences set;
   // A render pixel centre lies half a render pixel inside the rendered boundary, i.e. at SDF

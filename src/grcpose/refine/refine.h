@@ -50,6 +50,9 @@ struct RefineOptions {
   int max_surface_points = 400;  // sparse sets: surface points (depth, p2pl, rgb)
   int max_contour_points = 200;  //              silhouette contour points
   int max_render_px = 160;       // longer side of the correspondence render
+  // Set when the mesh passes IsClosedOutwardSurface (mesh/): the renders skip back faces
+  // (RenderOptions::closed_surfaces), about half the render time.
+  bool closed_surface = false;
   std::string Validate() const;  // empty when valid
 };
 
