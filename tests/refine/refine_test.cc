@@ -60,6 +60,11 @@ TEST(RefinePose, CleanRgbdConvergesFromFiveDegreesAndOneCentimetre) {
     EXPECT_GT(result.num_depth_points, 100);
     EXPECT_GT(result.num_contour_points, 50);
     EXPECT_GT(result.num_color_points, 100);
+    // The box is a closed outward surface: skipping back faces gives the same answer.
+    RefineOptions closed;
+    closed.closed_surface = true;
+    EXPECT_THAT(RefinePose(scene.Input(), start, closed).cam_from_obj,
+                Sim3Near(result.cam_from_obj, 1e-6, 1e-9, 1e-12));
   }
 }
 
