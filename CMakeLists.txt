@@ -11,6 +11,9 @@ endif()
 option(GRCPOSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GRCPOSE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GRCPOSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(GRCPOSE_BUILD_PYTHON "Build the Python module (pybind11) when pybind11 is installed" ON)
+# The static libraries also go into the Python module (a shared object).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 add_compile_options(-Wall -Wextra)
 if(GRCPOSE_SANITIZE)
@@ -36,12 +39,57 @@ find_library(QHULL_R_LIBRARY qhull_r REQUIRED)
 function(grcpose_module name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_library(grcpose_${name} STATIC ${ARG_SOURCES})
-  target_include_directories(grcpose_${name} PUBLIC ${PROJECT_SOURCE_DIR}/src)
+  target_include_directories(grcpose_${name} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>
+                                                    $<INSTALL_INTERFACE:include>)
   target_link_libraries(grcpose_${name} PUBLIC ${ARG_DEPS})
+  set_property(GLOBAL APPEND PROPERTY GRCPOSE_MODULES grcpose_${name})
 endfunction()
 
 add_subdirectory(src/grcpose)
 add_subdirectory(src/grcpose/app)
+
+# The library users link: every module, with the umbrella header include/grcpose/grcpose.h.
+get_property(GRCPOSE_MODULES GLOBAL PROPERTY GRCPOSE_MODULES)
+add_library(grcpose_library INTERFACE)
+set_target_properties(grcpose_library PROPERTIES EXPORT_NAME grcpose)
+target_include_directories(grcpose_library INTERFACE $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                                                     $<INSTALL_INTERFACE:include>)
+target_link_libraries(grcpose_library INTERFACE ${GRCPOSE_MODULES})
+add_library(grcpose::grcpose ALIAS grcpose_library)
+
+# Installed package: headers, static libraries, the executable and grcposeConfig.cmake
+# (find_package(grcpose) -> grcpose::grcpose).
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS grcpose_library ${GRCPOSE_MODULES} EXPORT grcposeTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS grcpose RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY src/grcpose/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/grcpose
+        FILES_MATCHING PATTERN "*.h" PATTERN "app" EXCLUDE)
+install(FILES include/grcpose/grcpose.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/grcpose)
+install(EXPORT grcposeTargets NAMESPACE grcpose:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/grcpose)
+configure_package_config_file(cmake/grcposeConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/grcposeConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/grcpose)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/grcposeConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/grcposeConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/grcposeConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/grcpose)
+
+if(GRCPOSE_BUILD_PYTHON)
+  # Debian's interpreter (numpy, pytest and pybind11 are its packages), not one earlier in PATH.
+  if(NOT Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development)
+  find_package(pybind11 CONFIG QUIET)
+  if(Python3_FOUND AND pybind11_FOUND)
+    add_subdirectory(python)
+  else()
+    message(STATUS "grcpose: pybind11 or Python 3 development files not found; no Python module")
+  endif()
+endif()
 
 if(GRCPOSE_BUILD_TESTS)
   enable_testing()

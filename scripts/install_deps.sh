@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libopencv-dev libceres-dev libassimp-dev libqhull-dev
   nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libnanoflann-dev libdeflate-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest
 )
 
 missing=()

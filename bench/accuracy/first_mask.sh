@@ -19,10 +19,11 @@ for ds in m7 h11; do
     [ $lane = metric_rgb ] && depth=none
     for masks in every first; do
       name=${ds}_${lane}_${masks}
-      "$G" track --dataset "$D" --scene all --depth $depth --masks-mode $masks --threads 2 \
+      # Results already in OUT are kept (delete them to rerun).
+      [ -f "$OUT/$name.json" ] || "$G" track --dataset "$D" --scene all --depth $depth --masks-mode $masks --threads 2 \
         --out "$OUT/$name.csv" --masks-out "$OUT/${name}_masks" --diagnostics "$OUT/${name}_diag.json" \
         2>> "$OUT/log.txt" | tail -1 >> "$OUT/log.txt"
-      "$G" eval --dataset "$D" --results "$OUT/$name.csv" --threads 2 --json "$OUT/$name.json" \
+      [ -f "$OUT/$name.json" ] || "$G" eval --dataset "$D" --results "$OUT/$name.csv" --threads 2 --json "$OUT/$name.json" \
         > /dev/null 2>> "$OUT/log.txt"
       iou=$(python3 "$HERE/mask_iou.py" "$D" "$OUT/${name}_masks" --json "$OUT/${name}_iou.json" | tail -1)
       echo "$name $(python3 "$HERE/summary.py" "$OUT/$name.json") | $iou" >> "$OUT/table.txt"

@@ -5,3 +5,11 @@ if(TARGET grcpose)
                    ${CMAKE_CURRENT_BINARY_DIR}/cli_test_work)
   set_tests_properties(Cli.EndToEndAndBadInput PROPERTIES TIMEOUT 600)
 endif()
+
+# The installed package and the example built against it (install_test.sh).
+if(TARGET grcpose)
+  add_test(NAME Install.ExampleMatchesCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/install_test_work)
+  set_tests_properties(Install.ExampleMatchesCli PROPERTIES TIMEOUT 900)
+endif()

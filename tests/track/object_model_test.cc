@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 
 #include "grcpose/core/error.h"
 #include "grcpose/track/multi_tracker.h"
@@ -108,6 +109,45 @@ TEST_F(ObjectModelTest, MultiTrackerEqualsSeparateTrackers) {
   bad.camera.fx = std::nan("");
   EXPECT_THROW(multi.Step(bad, {cv::Mat(), cv::Mat()}), InputError);
   EXPECT_THROW(multi.Step(frames[0], {cv::Mat()}), std::invalid_argument);
+}
+
+// A second FromMesh with the same mesh bytes and options loads the cache instead of building,
+// and tracks bit for bit the same; other options, or a damaged file, rebuild it.
+TEST_F(ObjectModelTest, CacheFileIsLoadedOnTheSecondRun) {
+  const std::filesystem::path dir = testing::TempDir();
+  const std::filesystem::path mesh_path = dir / "box.ply", cache = dir / "box.grcpose-cache";
+  SaveMeshPly(mesh_, mesh_path);
+  std::filesystem::remove(cache);
+  ObjectModelOptions options;
+  options.kind = MeshKind::kMetricCad;
+  options.cache_path = cache;
+  const auto built = ObjectModel::FromMesh(mesh_path, options);
+  EXPECT_FALSE(built->loaded_from_cache());
+  ASSERT_TRUE(std::filesystem::exists(cache));
+  const auto loaded = ObjectModel::FromMesh(mesh_path, options);
+  EXPECT_TRUE(loaded->loaded_from_cache());
+  EXPECT_LT(loaded->build_seconds(), built->build_seconds());
+  EXPECT_EQ(loaded->bank().point_descriptors(), built->bank().point_descriptors());
+  EXPECT_EQ(loaded->object().samples.points, built->object().samples.points);
+
+  TrackerOptions base;
+  base.frame.top_k = 16;
+  const TrackerOptions tracker_options = DeriveTrackerOptions(*built, DepthKind::kMeasured, base);
+  Tracker a(built, tracker_options), b(loaded, tracker_options);
+  for (int t = 0; t < 3; ++t) {
+    const FrameInput f =
+        testing::RenderTestFrame(mesh_, PoseAt(t), testing::TestCamera(), t, DepthKind::kMeasured);
+    ExpectSamePose(a.Step(f).cam_from_obj, b.Step(f).cam_from_obj, "frame " + std::to_string(t));
+  }
+
+  ObjectModelOptions other = options;
+  other.seed = 7;
+  EXPECT_FALSE(ObjectModel::FromMesh(mesh_path, other)->loaded_from_cache());  // rewrites it
+  EXPECT_TRUE(ObjectModel::FromMesh(mesh_path, other)->loaded_from_cache());
+  const auto size = std::filesystem::file_size(cache);
+  std::filesystem::resize_file(cache, size / 2);
+  EXPECT_FALSE(ObjectModel::FromMesh(mesh_path, other)->loaded_from_cache());
+  EXPECT_EQ(std::filesystem::file_size(cache), size);
 }
 
 }  // namespace

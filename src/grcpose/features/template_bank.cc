@@ -307,4 +307,137 @@ void ExportTemplateImages(const OnboardedObject& object, const TemplateBankOptio
   WriteFileAtomically(dir / "templates.json", json.dump(1));
 }
 
+namespace {
+
+void WriteRect(BinaryWriter& out, const cv::Rect& r) {
+  for (const int v : {r.x, r.y, r.width, r.height}) out.Pod<int32_t>(v);
+}
+cv::Rect ReadRect(BinaryReader& in) {
+  cv::Rect r;
+  r.x = in.Pod<int32_t>();
+  r.y = in.Pod<int32_t>();
+  r.width = in.Pod<int32_t>();
+  r.height = in.Pod<int32_t>();
+  return r;
+}
+void WriteSim3(BinaryWriter& out, const Sim3d& p) {
+  out.Matrix(p.rotation);
+  out.Matrix(p.translation);
+  out.Pod(p.scale);
+}
+Sim3d ReadSim3(BinaryReader& in) {
+  Sim3d p;
+  in.Matrix(p.rotation);
+  in.Matrix(p.translation);
+  p.scale = in.Pod<double>();
+  return p;
+}
+
+void WriteView(BinaryWriter& out, const TemplateView& v) {
+  WriteSim3(out, v.cam_from_obj);
+  out.Matrix(v.camera_dir_in_obj);
+  const SilhouetteFrame& f = v.silhouette_frame;
+  out.Matrix(f.cam_from_virtual);
+  out.Matrix(f.centroid);
+  out.Pod(f.size);
+  out.Pod(f.area_px);
+  WriteRect(out, f.bbox);
+  out.Pod<int32_t>(v.silhouette.side);
+  out.PodVector(v.silhouette.bits);
+  out.Pod<int32_t>(v.silhouette.count);
+  WriteRect(out, v.bbox_px);
+  out.Pod(v.visible_depth_offset_m);
+  out.PodVector(v.global_descriptor);
+  out.Pod<int32_t>(v.layout.dim);
+  out.Pod<int32_t>(v.layout.sectors);
+  out.PodVector(v.layout.pools);
+  out.PodVector(v.layout.valid);
+  out.PodVector(v.layout.global);
+  out.Pod<int32_t>(v.layout.cells);
+  const DenseDescriptors& d = v.descriptors;
+  for (const int x : {d.dim, d.grid_w, d.grid_h}) out.Pod<int32_t>(x);
+  out.PodVector(d.data);
+  out.Matrix(d.origin);
+  out.Matrix(d.cell_size);
+}
+
+TemplateView ReadView(BinaryReader& in) {
+  TemplateView v;
+  v.cam_from_obj = ReadSim3(in);
+  in.Matrix(v.camera_dir_in_obj);
+  SilhouetteFrame& f = v.silhouette_frame;
+  in.Matrix(f.cam_from_virtual);
+  in.Matrix(f.centroid);
+  f.size = in.Pod<double>();
+  f.area_px = in.Pod<double>();
+  f.bbox = ReadRect(in);
+  v.silhouette.side = in.Pod<int32_t>();
+  v.silhouette.bits = in.PodVector<uint64_t>();
+  v.silhouette.count = in.Pod<int32_t>();
+  v.bbox_px = ReadRect(in);
+  v.visible_depth_offset_m = in.Pod<double>();
+  v.global_descriptor = in.PodVector<float>();
+  v.layout.dim = in.Pod<int32_t>();
+  v.layout.sectors = in.Pod<int32_t>();
+  v.layout.pools = in.PodVector<float>();
+  v.layout.valid = in.PodVector<uint8_t>();
+  v.layout.global = in.PodVector<float>();
+  v.layout.cells = in.Pod<int32_t>();
+  DenseDescriptors& d = v.descriptors;
+  d.dim = in.Pod<int32_t>();
+  d.grid_w = in.Pod<int32_t>();
+  d.grid_h = in.Pod<int32_t>();
+  d.data = in.PodVector<float>();
+  in.Matrix(d.origin);
+  in.Matrix(d.cell_size);
+  return v;
+}
+
+}  // namespace
+
+void TemplateBank::Write(BinaryWriter& out) const {
+  for (const double v : {camera_.fx, camera_.fy, camera_.cx, camera_.cy}) out.Pod(v);
+  out.Pod<int32_t>(camera_.width);
+  out.Pod<int32_t>(camera_.height);
+  out.Pod(canonical_distance_m_);
+  out.Matrix(object_centre_);
+  out.Pod(diameter_m_);
+  out.Pod<int32_t>(dim_);
+  out.String(extractor_name_);
+  out.Pod<uint64_t>(views_.size());
+  for (const TemplateView& v : views_) WriteView(out, v);
+  out.Matrix(point_descriptors_);
+  out.Pod<uint64_t>(point_views_.size());
+  for (const std::vector<int>& v : point_views_) out.PodVector(v);
+}
+
+TemplateBank TemplateBank::Read(BinaryReader& in, const TemplateBankOptions& options) {
+  TemplateBank bank;
+  bank.options_ = options;
+  bank.camera_.fx = in.Pod<double>();
+  bank.camera_.fy = in.Pod<double>();
+  bank.camera_.cx = in.Pod<double>();
+  bank.camera_.cy = in.Pod<double>();
+  bank.camera_.width = in.Pod<int32_t>();
+  bank.camera_.height = in.Pod<int32_t>();
+  bank.canonical_distance_m_ = in.Pod<double>();
+  in.Matrix(bank.object_centre_);
+  bank.diameter_m_ = in.Pod<double>();
+  bank.dim_ = in.Pod<int32_t>();
+  bank.extractor_name_ = in.String();
+  const uint64_t num_views = in.Pod<uint64_t>();
+  if (num_views > 100000) in.Fail("corrupt (view count)");
+  for (uint64_t i = 0; i < num_views; ++i) bank.views_.push_back(ReadView(in));
+  in.Matrix(bank.point_descriptors_);
+  const uint64_t num_points = in.Pod<uint64_t>();
+  if (num_points != static_cast<uint64_t>(bank.point_descriptors_.rows())) in.Fail("corrupt (points)");
+  for (uint64_t i = 0; i < num_points; ++i) {
+    bank.point_views_.push_back(in.PodVector<int>());
+    for (const int v : bank.point_views_.back()) {
+      if (v < 0 || static_cast<uint64_t>(v) >= num_views) in.Fail("corrupt (view index)");
+    }
+  }
+  return bank;
+}
+
 }  // namespace grcpose

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "grcpose/core/binary_io.h"
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/silhouette.h"
 #include "grcpose/mesh/onboarding.h"
@@ -78,6 +79,11 @@ class TemplateBank {
   const std::vector<std::vector<int>>& point_views() const { return point_views_; }
   int NumPoints() const { return static_cast<int>(point_views_.size()); }
   int PointViewCount(int i) const { return static_cast<int>(point_views_[i].size()); }
+
+  // The bank as bytes for a cache file, and back (bit-identical). `options` are those the bank
+  // was built with (the cache key covers them). Read throws InputError on a damaged file.
+  void Write(BinaryWriter& out) const;
+  static TemplateBank Read(BinaryReader& in, const TemplateBankOptions& options);
 
  private:
   TemplateBankOptions options_;

@@ -39,6 +39,7 @@ std::string MaskPredictorOptions::Validate() const {
   if (!(update_rate >= 0 && update_rate <= 1)) return "mask update_rate must be in [0, 1]";
   if (!(min_support >= 0 && min_support <= 1)) return "mask min_support must be in [0, 1]";
   if (min_pixels < 1) return "mask min_pixels must be >= 1";
+  if (search_after_frames < 0) return "mask search_after_frames must be >= 0";
   if (!(search_min_area_ratio > 0 && search_max_area_ratio >= search_min_area_ratio)) {
     return "mask search area ratios must satisfy 0 < min <= max";
   }
@@ -136,15 +137,15 @@ void MaskPredictor::Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given)
 }
 
 MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& rendered_depth,
-                                      double diameter_m, bool widen) const {
+                                      double diameter_m, int unsupported_frames) const {
   MaskPrediction prediction;
   if (!rendered_depth.empty()) {
-    prediction = FromRendering(frame, rendered_depth, diameter_m, widen);
-    // A weak prediction right after supported ones is kept (partial occlusion, a fast move):
+    prediction = FromRendering(frame, rendered_depth, diameter_m, unsupported_frames > 0);
+    // A weak prediction shortly after supported ones is kept (partial occlusion, a fast move):
     // the whole-image search is for an object that stayed lost.
-    if (prediction.reliable || !widen) return prediction;
+    if (prediction.reliable || unsupported_frames < options_.search_after_frames) return prediction;
   }
-  MaskPrediction searched = Search(frame.bgr);
+  MaskPrediction searched = Search(frame);
   if (searched.source == MaskSource::kSearched || prediction.mask.empty()) return searched;
   // Nothing found elsewhere: what the rendering kept (possibly nothing: the object is hidden).
   return prediction;
@@ -224,7 +225,8 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
 
 // Re-acquisition: the most object-coloured blob of plausible size in the whole image
 // (at half resolution), when the colour model is known.
-MaskPrediction MaskPredictor::Search(const cv::Mat& bgr) const {
+MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
+  const cv::Mat& bgr = frame.bgr;
   MaskPrediction out;
   out.mask = cv::Mat::zeros(bgr.size(), CV_8U);
   if (colour_.Empty()) return out;

@@ -25,8 +25,11 @@ struct MaskPredictorOptions {
   // supported (colour, and depth where measured) and the kept mask is not tiny.
   double min_support = 0.35;
   int min_pixels = 64;
-  // Whole-image search: accepted blobs have this range of the reference (given) mask's area.
+  // Whole-image search: accepted blobs have this range of the reference (given) mask's area,
+  // and it runs only after this many consecutive frames without a supported mask (a short
+  // occlusion is carried by the posterior; a search that finds a look-alike costs more).
   double search_min_area_ratio = 0.2, search_max_area_ratio = 5.0;
+  int search_after_frames = 3;
   std::string Validate() const;
 };
 
@@ -64,17 +67,19 @@ class MaskPredictor {
   // A frame's mask was given or predicted reliably: learn from it.
   void Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given);
   // `rendered_depth`: CV_32F depth of the predicted pose (empty: no pose to predict from);
-  // `frame.depth` is used when the frame has measured or proxy depth. `widen`: the predicted
-  // pose is stale (the object was hidden or its last mask unsupported), so colour and depth
-  // may extend the mask up to a third of the silhouette's size beyond it.
+  // `frame.depth` is used when the frame has measured or proxy depth. `unsupported_frames`:
+  // how many frames in a row had no supported mask; from one on the predicted pose is stale,
+  // so colour and depth may extend the mask up to a third of the silhouette's size beyond it;
+  // from search_after_frames on (or without a pose) an unsupported prediction is replaced by
+  // a whole-image search.
   MaskPrediction Predict(const FrameInput& frame, const cv::Mat& rendered_depth, double diameter_m,
-                         bool widen = false) const;
+                         int unsupported_frames = 0) const;
   bool HasColourModel() const { return !colour_.Empty(); }
 
  private:
   MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
                                double diameter_m, bool widen) const;
-  MaskPrediction Search(const cv::Mat& bgr) const;
+  MaskPrediction Search(const FrameInput& frame) const;
 
   MaskPredictorOptions options_;
   ColourModel colour_;

@@ -35,6 +35,10 @@ struct ObjectModelOptions {
   int descriptor_threads = 1;  // built-in extractor workers (results do not depend on it)
   TemplateBankOptions templates;
   uint64_t seed = 0;
+  // When set, FromMesh(path) loads the model from this file if it was written for the same mesh
+  // bytes and options (else, or when it is damaged, it builds and rewrites it). Not used with
+  // .npy descriptor maps (their files are not part of the key).
+  std::optional<std::filesystem::path> cache_path;
   std::string Validate() const;
 };
 
@@ -59,15 +63,23 @@ class ObjectModel {
   const Sim3d& model_from_obj() const { return model_from_obj_; }
   Sim3d CamFromModel(const Sim3d& cam_from_obj) const;
   double build_seconds() const { return build_seconds_; }  // the one-off cost of FromMesh
+  bool loaded_from_cache() const { return loaded_from_cache_; }
 
  private:
   ObjectModel() = default;
+  void MakeExtractors();
+  static std::string CacheKey(const std::filesystem::path& mesh_path, const ObjectModelOptions& options);
+  static std::shared_ptr<const ObjectModel> LoadCache(const ObjectModelOptions& options,
+                                                      const std::string& key);
+  void WriteCache(const std::string& key) const;
+
   ObjectModelOptions options_;
   OnboardedObject object_;
   std::unique_ptr<DescriptorExtractor> extractor_, template_extractor_;
   TemplateBank bank_;
   Sim3d model_from_obj_;
   double build_seconds_ = 0;
+  bool loaded_from_cache_ = false;
 };
 
 // The lane policy: tracker options for a model and the scene geometry its frames carry. Metric

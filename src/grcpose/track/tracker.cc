@@ -154,11 +154,19 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
   const double diameter = object_.diameter_m * scale_estimate_.value_or(1.0);
   if (!last_pose_ || !previous_.valid) return mask_predictor_.Predict(frame, {}, diameter);
   const Sim3d world_from_obj = previous_.cam_from_world.Inverse() * *last_pose_;
-  const Sim3d moved = motion.edge.Valid() ? motion.Motion() : Sim3d::Identity();
-  const Sim3d predicted = frame.cam_from_world * (moved * world_from_obj);
-  const cv::Mat rendered =
-      RenderMesh(estimator_.render_mesh(), predicted, frame.camera, kRenderDepth).depth;
-  return mask_predictor_.Predict(frame, rendered, diameter, !last_mask_supported_);
+  auto predict_at = [&](const Sim3d& world_motion) {
+    const Sim3d cam_from_obj = frame.cam_from_world * (world_motion * world_from_obj);
+    const cv::Mat rendered =
+        RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera, kRenderDepth).depth;
+    return mask_predictor_.Predict(frame, rendered, diameter, unsupported_mask_frames_);
+  };
+  if (!motion.edge.Valid()) return predict_at(Sim3d::Identity());
+  // A motion edge fitted on a poor previous mask can carry the prediction off the object: an
+  // unsupported prediction is also tried without the motion, and the better supported is kept.
+  MaskPrediction moved = predict_at(motion.Motion());
+  if (moved.reliable) return moved;
+  MaskPrediction unmoved = predict_at(Sim3d::Identity());
+  return unmoved.support > moved.support ? unmoved : moved;
 }
 
 StepResult Tracker::Step(const FrameInput& input) {
@@ -324,7 +332,7 @@ StepResult Tracker::Step(const FrameInput& input) {
     low_confidence_frames_ = 0;
   }
 
-  last_mask_supported_ = result.visible && result.mask_reliable;
+  unsupported_mask_frames_ = result.visible && result.mask_reliable ? 0 : unsupported_mask_frames_ + 1;
   // The colour model learns from given masks and from reliable predictions of visible frames.
   if (options_.predict_missing_masks &&
       (result.mask_source == MaskSource::kGiven ||

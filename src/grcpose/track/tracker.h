@@ -124,7 +124,7 @@ class Tracker {
   std::vector<int> memory_slots_;
   Previous previous_;
   MaskPredictor mask_predictor_;
-  bool last_mask_supported_ = true;  // the last frame was visible with a reliable mask
+  int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
   std::vector<double> prev_log_q_;

@@ -1,0 +1,8 @@
+# A program built against the INSTALLED grcpose package (cmake --install), as a user would:
+#   cmake -S examples/track_video -B build-example -DCMAKE_PREFIX_PATH=<install prefix>
+cmake_minimum_required(VERSION 3.25)
+project(track_video LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 20)
+find_package(grcpose REQUIRED)
+add_executable(track_video track_video.cc)
+target_link_libraries(track_video PRIVATE grcpose::grcpose)
