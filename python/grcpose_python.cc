@@ -40,6 +40,13 @@ py::array_t<T, py::array::c_style> Checked(const py::object& value, const std::s
   return py::array_t<T, py::array::c_style>::ensure(array);
 }
 
+// The caller's own array is viewed (it outlives the step); a converted or made-contiguous
+// temporary is copied before it goes away.
+template <typename A>
+cv::Mat ViewOrCopy(const A& checked, const py::object& original, const cv::Mat& view) {
+  return checked.ptr() == original.ptr() ? view : view.clone();
+}
+
 // rgb: H x W x 3 uint8 in RGB order (as FoundationPose), or BGR with bgr=True (then no copy).
 cv::Mat ColourFrom(const py::object& value, bool bgr) {
   const U8Array a = Checked<uint8_t>(value, "rgb", "uint8");
@@ -48,7 +55,7 @@ cv::Mat ColourFrom(const py::object& value, bool bgr) {
   }
   const cv::Mat view(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_8UC3,
                      const_cast<uint8_t*>(a.data()));
-  if (bgr) return view;
+  if (bgr) return ViewOrCopy(a, value, view);
   cv::Mat out;
   cv::cvtColor(view, out, cv::COLOR_RGB2BGR);
   return out;
@@ -60,18 +67,19 @@ cv::Mat DepthFrom(const py::object& value, cv::Size size) {
   if (a.ndim() != 2 || a.shape(0) != size.height || a.shape(1) != size.width) {
     Fail("depth", "shape must be (H, W) of the colour image");
   }
-  return cv::Mat(size, CV_32F, const_cast<float*>(a.data()));
+  return ViewOrCopy(a, value, cv::Mat(size, CV_32F, const_cast<float*>(a.data())));
 }
 
 cv::Mat MaskFrom(const py::object& value, cv::Size size, const std::string& argument) {
   if (value.is_none()) return {};
-  py::array array = py::isinstance<py::array>(value) ? value.cast<py::array>() : py::array();
-  if (array && array.dtype().is(py::dtype::of<bool>())) array = array.attr("astype")("uint8");
-  const U8Array a = Checked<uint8_t>(array ? py::object(array) : value, argument, "uint8 or bool");
+  const bool is_bool =
+      py::isinstance<py::array>(value) && value.cast<py::array>().dtype().is(py::dtype::of<bool>());
+  const py::object source = is_bool ? value.attr("astype")("uint8") : value;
+  const U8Array a = Checked<uint8_t>(source, argument, "uint8 or bool");
   if (a.ndim() != 2 || a.shape(0) != size.height || a.shape(1) != size.width) {
     Fail(argument, "shape must be (H, W) of the colour image");
   }
-  return cv::Mat(size, CV_8U, const_cast<uint8_t*>(a.data())).clone();
+  return ViewOrCopy(a, value, cv::Mat(size, CV_8U, const_cast<uint8_t*>(a.data())));
 }
 
 PinholeCamera CameraFrom(const py::object& value, cv::Size size) {

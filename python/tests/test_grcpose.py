@@ -90,6 +90,9 @@ def test_bad_input_raises_naming_the_argument(sequence, model):
     # The tracker still works after rejected frames, and bool masks are accepted.
     r = tracker.step(rgb, depth=depth, mask=mask > 0, K=K)
     assert np.isfinite(r.cam_from_obj).all()
+    # Non-contiguous views are copied, not viewed past their lifetime.
+    r = tracker.step(rgb[:, :, ::-1][:, :, ::-1], depth=np.asfortranarray(depth), mask=mask.T.T, K=K)
+    assert np.isfinite(r.cam_from_obj).all()
 
 
 def test_two_threads_with_one_shared_model_match_sequential_runs(sequence, model):
@@ -111,13 +114,17 @@ def test_two_threads_with_one_shared_model_match_sequential_runs(sequence, model
 
 def test_finish_and_call_overhead(sequence, model):
     folder, _, _ = sequence
-    tracker = grcpose.Tracker(model)
-    overhead = []
-    for rgb, depth, mask, K in frames(folder):
-        t0 = time.perf_counter()
-        r = tracker.step(rgb, depth=depth, mask=mask, K=K)
-        overhead.append(time.perf_counter() - t0 - r.seconds)
-    seq = tracker.finish()
-    assert len(seq["smoothed"]) == 6 and all(np.isfinite(p).all() for p in seq["viterbi"])
-    # Reported (not asserted): Python call overhead per step beyond the C++ Step.
-    print(f"\ngrcpose python step overhead: median {1e3 * float(np.median(overhead)):.3f} ms")
+    overhead = {}
+    for bgr in (False, True):
+        tracker = grcpose.Tracker(model)
+        overhead[bgr] = []
+        for rgb, depth, mask, K in frames(folder):
+            image = np.ascontiguousarray(rgb[:, :, ::-1]) if bgr else rgb
+            t0 = time.perf_counter()
+            r = tracker.step(image, depth=depth, mask=mask, K=K, bgr=bgr)
+            overhead[bgr].append(time.perf_counter() - t0 - r.seconds)
+        seq = tracker.finish()
+        assert len(seq["smoothed"]) == 6 and all(np.isfinite(p).all() for p in seq["viterbi"])
+    # Reported (not asserted): Python call overhead per step beyond the C++ Step, at 320x240.
+    print(f"\ngrcpose python step overhead: median {1e3 * float(np.median(overhead[False])):.3f} ms "
+          f"(RGB in), {1e3 * float(np.median(overhead[True])):.3f} ms (BGR in, no colour copy)")
