@@ -12,6 +12,7 @@
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/template_bank.h"
 #include "grcpose/track/frame_estimator.h"
+#include "grcpose/track/multi_tracker.h"
 #include "grcpose/track/tracker.h"
 #include "track/track_testing.h"
 
@@ -118,6 +119,52 @@ void BM_CausalTrackingK64(benchmark::State& state) {
   state.counters["estimate_ms"] = ms_frame / frames;  // FrameEstimator::Estimate, wall time
 }
 BENCHMARK(BM_CausalTrackingK64)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()
+    ->Iterations(1);
+
+// N objects of one video: MultiTracker (one shared ObjectModel, the objects stepped in parallel
+// on 2 threads) against N separate trackers run one after the other on 1 thread each. Counter:
+// object_frames_per_s. The objects are N copies of the box (same mask), so the work per object
+// is the same in both.
+std::shared_ptr<const ObjectModel> SharedBoxModel() {
+  static const std::shared_ptr<const ObjectModel> model =
+      ObjectModel::FromMesh(GetScene().mesh, ObjectModelOptions{});
+  return model;
+}
+
+void BM_MultiTracker(benchmark::State& state) {
+  const Scene& scene = GetScene();
+  const int n = static_cast<int>(state.range(0));
+  const bool together = state.range(1) != 0;
+  TrackerOptions base;
+  base.frame.top_k = 64;
+  const auto model = SharedBoxModel();
+  int object_frames = 0;
+  for (auto _ : state) {
+    if (together) {
+      MultiTracker multi(std::vector<std::shared_ptr<const ObjectModel>>(n, model),
+                         DepthKind::kMeasured, base, 2);
+      for (const FrameInput& frame : scene.frames) {
+        benchmark::DoNotOptimize(multi.Step(frame, std::vector<cv::Mat>(n, frame.mask)));
+        object_frames += n;
+      }
+    } else {
+      for (int i = 0; i < n; ++i) {
+        Tracker tracker(model, DeriveTrackerOptions(*model, DepthKind::kMeasured, base));
+        for (const FrameInput& frame : scene.frames) {
+          benchmark::DoNotOptimize(tracker.Step(frame).confidence);
+          ++object_frames;
+        }
+      }
+    }
+  }
+  state.counters["object_frames_per_s"] =
+      benchmark::Counter(object_frames, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_MultiTracker)
+    ->ArgsProduct({{1, 2, 4}, {0, 1}})
+    ->ArgNames({"objects", "multi"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
     ->Iterations(1);
 
 }  // namespace
