@@ -93,6 +93,24 @@ TEST(TemplateBankTest, DefaultBankHas162ViewsOfTheWholeObject) {
   }
 }
 
+TEST(TemplateBankTest, ResultsDoNotDependOnTheThreadCount) {
+  const testing::BoxBank& box = testing::SharedBoxBank();
+  TemplateBankOptions options;
+  options.num_threads = 3;
+  const TemplateBank parallel = TemplateBank::Build(box.object, box.extractor, options);
+  const TemplateBank& serial = box.bank;
+  ASSERT_EQ(parallel.NumViews(), serial.NumViews());
+  EXPECT_EQ(parallel.point_descriptors(), serial.point_descriptors());
+  EXPECT_EQ(parallel.point_views(), serial.point_views());
+  for (int v = 0; v < serial.NumViews(); ++v) {
+    EXPECT_EQ(parallel.views()[v].silhouette.bits, serial.views()[v].silhouette.bits) << v;
+    EXPECT_EQ(parallel.views()[v].layout.pools, serial.views()[v].layout.pools) << v;
+    EXPECT_EQ(parallel.views()[v].visible_depth_offset_m, serial.views()[v].visible_depth_offset_m);
+  }
+  options.num_threads = 0;
+  EXPECT_FALSE(options.Validate().empty());
+}
+
 TEST(TemplateBankTest, PointDescriptorsAreFiniteUnitAndSeenFromManyViews) {
   const testing::BoxBank& box = testing::SharedBoxBank();
   const TemplateBank& bank = box.bank;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -12,6 +13,7 @@
 
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
 #include "grcpose/io/image_io.h"
 
 namespace grcpose {
@@ -33,6 +35,7 @@ std::string TemplateBankOptions::Validate() const {
   if (!(silhouette_extent > 0.5)) return "silhouette_extent must be > 0.5";
   if (layout_sectors < 1 || layout_sectors > 64) return "layout_sectors must be in [1, 64]";
   if (!(layout_ring_split > 0.0)) return "layout_ring_split must be > 0";
+  if (num_threads < 1) return "num_threads must be >= 1";
   return render.Validate();
 }
 
@@ -152,6 +155,103 @@ RenderBuffers RenderTemplateView(const OnboardedObject& object, const Sim3d& cam
   return RenderView(*shading.mesh, cam_from_obj, camera, options);
 }
 
+namespace {
+
+// One view of the bank, computed on its own (in parallel with others): the view itself and the
+// descriptors it lifts onto the visible surface samples, accumulated later in view order.
+struct ViewWork {
+  TemplateView view;
+  bool usable = false;             // something was rendered
+  int dim = 0;
+  std::vector<int> lifted_points;  // sample indices this view sees
+  std::vector<float> lifted;       // lifted_points.size() x dim descriptors
+  std::exception_ptr error;        // rethrown in view order
+};
+
+struct BankGeometry {
+  const SurfaceSamples* samples = nullptr;
+  PinholeCamera camera;
+  Vec3 centre = Vec3::Zero();
+  double z0 = 0, depth_tolerance = 0;
+};
+
+// Median rendered depth of the visible surface, as an offset from the canonical distance.
+double VisibleDepthOffset(const cv::Mat& depth, double z0) {
+  std::vector<float> depths;
+  for (int y = 0; y < depth.rows; ++y) {
+    const float* row = depth.ptr<float>(y);
+    for (int x = 0; x < depth.cols; ++x) {
+      if (row[x] > 0.0f) depths.push_back(row[x]);
+    }
+  }
+  if (depths.empty()) return 0.0;
+  std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+  return z0 - depths[depths.size() / 2];
+}
+
+// Samples seen by the view (in front, not grazing, depth within tolerance of the rendered
+// surface in a 3x3 neighbourhood) get the view's descriptor at their projection.
+void LiftSamples(const BankGeometry& g, const cv::Mat& depth, const DenseDescriptors& descriptors,
+                 const TemplateBankOptions& options, ViewWork& work) {
+  const SurfaceSamples& samples = *g.samples;
+  const bool has_normals = samples.normals.size() == samples.points.size();
+  std::vector<float> sample(work.dim);
+  for (int i = 0; i < static_cast<int>(samples.size()); ++i) {
+    const Vec3 p = work.view.cam_from_obj * samples.points[i];
+    if (p.z() <= 0) continue;
+    if (has_normals) {
+      const Vec3 n = work.view.cam_from_obj.rotation * samples.normals[i];
+      if (std::abs(n.dot(p)) < options.min_facing_cosine * p.norm() * n.norm()) continue;
+    }
+    const std::optional<Vec2> uv = g.camera.Project(p);
+    if (!uv) continue;
+    const int px = static_cast<int>(std::floor(uv->x()));
+    const int py = static_cast<int>(std::floor(uv->y()));
+    if (px < 0 || py < 0 || px >= depth.cols || py >= depth.rows) continue;
+    double best = std::numeric_limits<double>::infinity();
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int qx = px + dx, qy = py + dy;
+        if (qx < 0 || qy < 0 || qx >= depth.cols || qy >= depth.rows) continue;
+        const float d = depth.at<float>(qy, qx);
+        if (d > 0.0f) best = std::min(best, std::abs(d - p.z()));
+      }
+    }
+    if (!(best <= g.depth_tolerance)) continue;
+    if (!descriptors.Sample(*uv, sample.data())) continue;
+    work.lifted_points.push_back(i);
+    work.lifted.insert(work.lifted.end(), sample.begin(), sample.end());
+  }
+}
+
+ViewWork BuildView(const Mesh& shading_mesh, const BankGeometry& g, const Vec3& direction, int v,
+                   const DescriptorExtractor& extractor, const TemplateBankOptions& options) {
+  ViewWork work;
+  TemplateView& view = work.view;
+  view.camera_dir_in_obj = direction;
+  view.cam_from_obj = LookAtCamFromObj(direction, g.centre, g.z0);
+  const RenderBuffers buffers = RenderView(shading_mesh, view.cam_from_obj, g.camera, options);
+  const cv::Mat mask = buffers.mask > 0;
+  const std::optional<SilhouetteFrame> frame = ComputeSilhouetteFrame(mask, g.camera, false);
+  if (!frame) return work;  // nothing rendered (degenerate mesh from this side): unusable
+  work.usable = true;
+  DenseDescriptors descriptors = extractor.Extract(buffers.color, mask, v);
+  work.dim = descriptors.dim;
+  view.silhouette_frame = *frame;
+  view.bbox_px = frame->bbox;
+  view.silhouette = NormalizeSilhouette(mask, g.camera, *frame, options.silhouette_size_px,
+                                        options.silhouette_extent);
+  view.layout = ComputeDescriptorLayout(descriptors, mask, g.camera, *frame, options.layout_sectors,
+                                        options.layout_ring_split);
+  view.global_descriptor = view.layout.global;
+  view.visible_depth_offset_m = VisibleDepthOffset(buffers.depth, g.z0);
+  LiftSamples(g, buffers.depth, descriptors, options, work);
+  if (options.keep_view_descriptors) view.descriptors = std::move(descriptors);
+  return work;
+}
+
+}  // namespace
+
 TemplateBank TemplateBank::Build(const OnboardedObject& object,
                                  const DescriptorExtractor& extractor,
                                  const TemplateBankOptions& options) {
@@ -168,92 +268,53 @@ TemplateBank TemplateBank::Build(const OnboardedObject& object,
   bank.extractor_name_ = extractor.Name();
   bank.dim_ = extractor.Dim();
   const ShadingMesh shading(object.mesh);
-  const SurfaceSamples& samples = object.samples;
-  const int num_points = static_cast<int>(samples.size());
-  const bool has_normals = samples.normals.size() == samples.points.size();
+  const int num_points = static_cast<int>(object.samples.size());
   bank.point_views_.assign(num_points, {});
-  std::vector<double> point_sums;  // accumulated in double: up to ~100 views per point
-  const double depth_tolerance = options.visibility_depth_tolerance * bank.diameter_m_;
-  const PinholeCamera& camera = bank.camera_;
-  const double z0 = bank.canonical_distance_m_;
+  const BankGeometry geometry{&object.samples, bank.camera_, bank.object_centre_,
+                              bank.canonical_distance_m_,
+                              options.visibility_depth_tolerance * bank.diameter_m_};
 
+  // Views in parallel, a chunk at a time (bounded memory); their lifted descriptors are summed
+  // in view order, in double (up to ~100 views per point), so the bank does not depend on the
+  // thread count.
   const std::vector<Vec3> directions = IcosphereVertices(options.icosphere_subdivisions);
-  bank.views_.reserve(directions.size());
-  std::vector<float> sample;
-  std::vector<float> depths;
-  for (size_t v = 0; v < directions.size(); ++v) {
-    TemplateView view;
-    view.camera_dir_in_obj = directions[v];
-    view.cam_from_obj = LookAtCamFromObj(directions[v], bank.object_centre_, z0);
-    const RenderBuffers buffers = RenderView(*shading.mesh, view.cam_from_obj, camera, options);
-    const cv::Mat mask = buffers.mask > 0;
-    const std::optional<SilhouetteFrame> frame = ComputeSilhouetteFrame(mask, camera, false);
-    if (!frame) {  // nothing rendered (degenerate mesh from this side): an unusable view
-      bank.views_.push_back(std::move(view));
-      continue;
-    }
-    DenseDescriptors descriptors = extractor.Extract(buffers.color, mask, static_cast<int>(v));
-    if (bank.dim_ == 0) bank.dim_ = descriptors.dim;
-    if (descriptors.dim != bank.dim_) {
-      throw InputError(extractor.Name(),
-                       fmt::format("template view {} has {}-d descriptors, expected {}", v,
-                                   descriptors.dim, bank.dim_));
-    }
-    const int dim = bank.dim_;
-    if (point_sums.empty()) point_sums.assign(static_cast<size_t>(num_points) * dim, 0.0);
-    sample.resize(dim);
-
-    view.silhouette_frame = *frame;
-    view.bbox_px = frame->bbox;
-    view.silhouette = NormalizeSilhouette(mask, camera, *frame, options.silhouette_size_px,
-                                          options.silhouette_extent);
-    view.layout = ComputeDescriptorLayout(descriptors, mask, camera, *frame, options.layout_sectors,
-                                          options.layout_ring_split);
-    view.global_descriptor = view.layout.global;
-
-    depths.clear();
-    const cv::Mat& depth = buffers.depth;
-    for (int y = 0; y < depth.rows; ++y) {
-      const float* row = depth.ptr<float>(y);
-      for (int x = 0; x < depth.cols; ++x) {
-        if (row[x] > 0.0f) depths.push_back(row[x]);
+  const int num_views = static_cast<int>(directions.size());
+  const int chunk = std::max(1, 8 * options.num_threads);
+  std::vector<double> point_sums;
+  bank.views_.reserve(num_views);
+  for (int first = 0; first < num_views; first += chunk) {
+    const int count = std::min(chunk, num_views - first);
+    std::vector<ViewWork> works(count);
+    ParallelFor(count, options.num_threads, [&](int k) {
+      try {
+        works[k] = BuildView(*shading.mesh, geometry, directions[first + k], first + k, extractor,
+                             options);
+      } catch (...) {
+        works[k].error = std::current_exception();
       }
-    }
-    if (!depths.empty()) {
-      std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
-      view.visible_depth_offset_m = z0 - depths[depths.size() / 2];
-    }
-
-    // Lift: sample this view's descriptors at every visible surface sample's projection.
-    for (int i = 0; i < num_points; ++i) {
-      const Vec3 p = view.cam_from_obj * samples.points[i];
-      if (p.z() <= 0) continue;
-      if (has_normals) {
-        const Vec3 n = view.cam_from_obj.rotation * samples.normals[i];
-        if (std::abs(n.dot(p)) < options.min_facing_cosine * p.norm() * n.norm()) continue;
-      }
-      const std::optional<Vec2> uv = camera.Project(p);
-      if (!uv) continue;
-      const int px = static_cast<int>(std::floor(uv->x()));
-      const int py = static_cast<int>(std::floor(uv->y()));
-      if (px < 0 || py < 0 || px >= depth.cols || py >= depth.rows) continue;
-      double best = std::numeric_limits<double>::infinity();
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int qx = px + dx, qy = py + dy;
-          if (qx < 0 || qy < 0 || qx >= depth.cols || qy >= depth.rows) continue;
-          const float d = depth.at<float>(qy, qx);
-          if (d > 0.0f) best = std::min(best, std::abs(d - p.z()));
+    });
+    for (int k = 0; k < count; ++k) {
+      ViewWork& work = works[k];
+      if (work.error) std::rethrow_exception(work.error);
+      if (work.usable) {
+        if (bank.dim_ == 0) bank.dim_ = work.dim;
+        if (work.dim != bank.dim_) {
+          throw InputError(extractor.Name(),
+                           fmt::format("template view {} has {}-d descriptors, expected {}",
+                                       first + k, work.dim, bank.dim_));
+        }
+        const int dim = bank.dim_;
+        if (point_sums.empty()) point_sums.assign(static_cast<size_t>(num_points) * dim, 0.0);
+        for (size_t j = 0; j < work.lifted_points.size(); ++j) {
+          const int i = work.lifted_points[j];
+          double* dst = &point_sums[static_cast<size_t>(i) * dim];
+          const float* src = &work.lifted[j * dim];
+          for (int c = 0; c < dim; ++c) dst[c] += src[c];
+          bank.point_views_[i].push_back(first + k);
         }
       }
-      if (!(best <= depth_tolerance)) continue;
-      if (!descriptors.Sample(*uv, sample.data())) continue;
-      double* dst = &point_sums[static_cast<size_t>(i) * dim];
-      for (int k = 0; k < dim; ++k) dst[k] += sample[k];
-      bank.point_views_[i].push_back(static_cast<int>(v));
+      bank.views_.push_back(std::move(work.view));
     }
-    if (options.keep_view_descriptors) view.descriptors = std::move(descriptors);
-    bank.views_.push_back(std::move(view));
   }
 
   const int dim = std::max(bank.dim_, 0);

@@ -31,6 +31,7 @@ struct TemplateBankOptions {
   int layout_sectors = 12;              // angular sectors of the descriptor layout
   double layout_ring_split = 0.4;       // inner/outer ring boundary, in sqrt(area) (disk: equal areas)
   bool keep_view_descriptors = false;   // keep each view's DenseDescriptors (memory heavy)
+  int num_threads = 1;                  // views rendered and described in parallel (same bank)
   RenderOptions render;
   std::string Validate() const;
 };

@@ -63,7 +63,9 @@ std::shared_ptr<const ObjectModel> ObjectModel::FromMesh(Mesh mesh, const Object
   model->MakeExtractors();
   const DescriptorExtractor& template_extractor =
       model->template_extractor_ ? *model->template_extractor_ : *model->extractor_;
-  model->bank_ = TemplateBank::Build(model->object_, template_extractor, options.templates);
+  TemplateBankOptions templates = options.templates;
+  templates.num_threads = std::max(templates.num_threads, options.descriptor_threads);
+  model->bank_ = TemplateBank::Build(model->object_, template_extractor, templates);
   model->build_seconds_ =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return model;

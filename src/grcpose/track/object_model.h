@@ -32,7 +32,8 @@ struct ObjectModelOptions {
   // Descriptors: the built-in extractor, or .npy maps written by an external model (both
   // directories: the frames' maps {im:06d}.npy and the template views' maps {view:06d}.npy).
   std::optional<std::filesystem::path> features_dir, template_features_dir;
-  int descriptor_threads = 1;  // built-in extractor workers (results do not depend on it)
+  // Workers of the built-in extractor and of the template bank build (results do not depend on it).
+  int descriptor_threads = 1;
   TemplateBankOptions templates;
   uint64_t seed = 0;
   // When set, FromMesh(path) loads the model from this file if it was written for the same mesh
