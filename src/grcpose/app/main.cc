@@ -1,10 +1,11 @@
 // grcpose command line: the only place that parses configuration.
 
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
+#include <new>
 
 #include "grcpose/app/commands.h"
 #include "grcpose/core/allocator.h"
@@ -36,6 +37,12 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const grcpose::OptionsError& e) {
     fmt::print(stderr, "grcpose: invalid options: {}\n", e.what());
+    return 2;
+  } catch (const std::bad_alloc& e) {
+    // The readers turn oversized inputs into InputError; an allocation failure that still
+    // escapes is most likely an input declaring more data than memory holds.
+    fmt::print(stderr, "grcpose: error: out of memory ({}); an input may be damaged or too large\n",
+               e.what());
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "grcpose: internal error: {}\n", e.what());

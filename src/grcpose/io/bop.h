@@ -9,6 +9,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "grcpose/geometry/camera.h"
@@ -82,6 +83,8 @@ void WriteTestTargets(const std::vector<TestTarget>& targets, const std::filesys
 // all writers refuse what the readers would reject (non-finite numbers, bad K, negative ids,
 // non-unit scale in GT, camera and symmetry transforms) and write atomically.
 std::vector<PoseEstimate> ReadResultsCsv(const std::filesystem::path& path);
+// The same on the text of a file already in memory; path names it in errors.
+std::vector<PoseEstimate> ParseResultsCsv(std::string_view text, const std::filesystem::path& path);
 void WriteResultsCsv(const std::vector<PoseEstimate>& estimates, const std::filesystem::path& path);
 
 // Layout of one BOP split: <root>/<split>/<scene_id:06d>/{rgb,depth,mask,mask_visib}/...

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <new>
 #include <sstream>
 
 #include "grcpose/core/error.h"
@@ -20,9 +21,13 @@ std::string ReadFileBytes(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(status)) throw InputError(path, "not a regular file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file for reading");
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path, "cannot read file");
-  return bytes;
+  try {
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) throw InputError(path, "cannot read file");
+    return bytes;
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "file too large for the available memory");
+  }
 }
 
 std::string FormatDouble(double v) {
@@ -161,10 +166,20 @@ std::string CheckIntrinsics(const Mat3& k) {
 
 nlohmann::json ReadJsonFile(const std::filesystem::path& path) {
   const std::string bytes = ReadFileBytes(path);
+  // Nesting is bounded because printing a value (error messages) recurses once per level.
+  const auto limit_depth = [&path](int depth, nlohmann::json::parse_event_t, nlohmann::json&) {
+    if (depth > kMaxJsonDepth) {
+      throw InputError(
+          path, "invalid JSON: nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    }
+    return true;
+  };
   try {
-    return nlohmann::json::parse(bytes);
+    return nlohmann::json::parse(bytes, limit_depth);
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, std::string("invalid JSON: ") + e.what());
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "JSON too large for the available memory");
   }
 }
 

@@ -46,8 +46,9 @@ Mat3 CleanRotation(const Mat3& r);
 // fx, fy > 0; otherwise what is wrong.
 std::string CheckIntrinsics(const Mat3& k);
 
-// Parses a JSON file; InputError for a missing file or invalid JSON (with the parser's
-// position).
+// Parses a JSON file; InputError for a missing file, invalid JSON (with the parser's
+// position) or nesting deeper than kMaxJsonDepth.
+inline constexpr int kMaxJsonDepth = 64;
 nlohmann::json ReadJsonFile(const std::filesystem::path& path);
 // Deterministic pretty printing: 2-space indentation, one object member per line, except that
 // arrays and objects holding only scalars go on one line ("[1, 2, 3]", {"a": 1, "b": 2});

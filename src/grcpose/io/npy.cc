@@ -212,8 +212,9 @@ std::vector<double> NpyArray::AsDouble() const {
   return out;
 }
 
-NpyArray ReadNpy(const fs::path& path) {
-  const std::string bytes = io_internal::ReadFileBytes(path);
+NpyArray ReadNpy(const fs::path& path) { return ParseNpy(io_internal::ReadFileBytes(path), path); }
+
+NpyArray ParseNpy(std::string_view bytes, const fs::path& path) {
   if (bytes.size() < 10 || std::memcmp(bytes.data(), kMagic, 6) != 0) {
     throw InputError(path, "not a .npy file (bad magic)");
   }
@@ -267,6 +268,8 @@ NpyArray ReadNpy(const fs::path& path) {
                                std::to_string(expected) + " for shape " + ShapeText(shape) +
                                " of " + descr);
   }
+  // The data length equals the file's remaining bytes, so this allocation is bounded by the
+  // file size.
   a.data.assign(bytes.begin() + header_start + header_len, bytes.end());
   return a;
 }

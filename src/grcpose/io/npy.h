@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace grcpose {
@@ -24,6 +25,8 @@ struct NpyArray {
 // data length must match the shape exactly. InputError (naming path): magic, version, header,
 // dtype, order, size. Writes format 1.0 (2.0 only for headers over 64 KiB), atomically.
 NpyArray ReadNpy(const std::filesystem::path& path);
+// The same on the bytes of a file already in memory; path names it in errors.
+NpyArray ParseNpy(std::string_view bytes, const std::filesystem::path& path);
 void WriteNpy(const NpyArray& array, const std::filesystem::path& path);
 // std::invalid_argument when the values do not fill the shape.
 NpyArray MakeNpyFloat32(const std::vector<float>& values, std::vector<int64_t> shape);

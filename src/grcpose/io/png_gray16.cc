@@ -16,6 +16,7 @@ constexpr unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, 
 constexpr int kBytesPerPixel = 2;
 // Larger images are left to the general decoder (and its own limits).
 constexpr uint64_t kMaxPixels = uint64_t{1} << 28;
+constexpr size_t kMaxDeflateRatio = 1032;
 
 uint32_t BigEndian32(const unsigned char* p) {
   return uint32_t{p[0]} << 24 | uint32_t{p[1]} << 16 | uint32_t{p[2]} << 8 | uint32_t{p[3]};
@@ -111,6 +112,9 @@ std::optional<cv::Mat> DecodeGray16Png(std::string_view bytes) {
   }
   const size_t stride = size_t{width} * kBytesPerPixel;
   const size_t expected = size_t{height} * (stride + 1);
+  // Deflate expands by at most 1032:1 (258-byte matches in 2 bits); a header that declares more
+  // than the IDAT bytes can hold is damage, rejected before allocating the rows.
+  if (expected / kMaxDeflateRatio > compressed.size()) return std::nullopt;
   std::vector<uint8_t> raw(expected);
   size_t actual = 0;
   if (libdeflate_zlib_decompress(ThreadDecompressor(), compressed.data(), compressed.size(),

@@ -64,7 +64,10 @@ class LineReader {
 }  // namespace
 
 std::vector<PoseEstimate> ReadResultsCsv(const fs::path& path) {
-  const std::string text = ReadFileBytes(path);
+  return ParseResultsCsv(ReadFileBytes(path), path);
+}
+
+std::vector<PoseEstimate> ParseResultsCsv(std::string_view text, const fs::path& path) {
   if (text.empty()) throw InputError(path, "empty file (expected the header line)");
   std::vector<std::string_view> lines;
   {

@@ -15,8 +15,7 @@ namespace fs = std::filesystem;
 using namespace io_internal;
 
 // All whitespace-separated numbers of a text file, exactly `count` of them.
-std::vector<double> ReadNumbers(const fs::path& path, size_t count) {
-  const std::string text = ReadFileBytes(path);
+std::vector<double> ParseNumbers(std::string_view text, const fs::path& path, size_t count) {
   const std::vector<std::string_view> tokens = SplitWhitespace(text);
   if (tokens.size() != count) {
     throw InputError(path, "expected " + std::to_string(count) + " numbers, got " +
@@ -79,7 +78,7 @@ YcbInEoatSequence OpenYcbInEoat(const fs::path& root) {
   YcbInEoatSequence seq;
   seq.root = root;
   const fs::path k_path = root / "cam_K.txt";
-  const std::vector<double> k = ReadNumbers(k_path, 9);
+  const std::vector<double> k = ParseNumbers(ReadFileBytes(k_path), k_path, 9);
   seq.K << k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8];
   const std::string why = CheckIntrinsics(seq.K);
   if (!why.empty()) throw InputError(k_path, "K " + why);
@@ -92,8 +91,10 @@ YcbInEoatSequence OpenYcbInEoat(const fs::path& root) {
   return seq;
 }
 
-Mat4 ReadMatrix4Txt(const fs::path& path) {
-  const std::vector<double> v = ReadNumbers(path, 16);
+Mat4 ReadMatrix4Txt(const fs::path& path) { return ParseMatrix4Txt(ReadFileBytes(path), path); }
+
+Mat4 ParseMatrix4Txt(std::string_view text, const fs::path& path) {
+  const std::vector<double> v = ParseNumbers(text, path, 16);
   Mat4 m;
   for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = v[i];  // row-major text
   return m;

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "grcpose/geometry/sim3.h"
@@ -26,6 +27,7 @@ struct YcbInEoatSequence {
 bool IsYcbInEoatFolder(const std::filesystem::path& root);
 YcbInEoatSequence OpenYcbInEoat(const std::filesystem::path& root);  // InputError on malformed K, no frames
 Mat4 ReadMatrix4Txt(const std::filesystem::path& path);                  // 16 numbers
+Mat4 ParseMatrix4Txt(std::string_view text, const std::filesystem::path& path);  // in memory
 void WriteMatrix4Txt(const Mat4& m, const std::filesystem::path& path);
 
 }  // namespace grcpose

@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <assimp/Importer.hpp>
+#include <cstdint>
+#include <limits>
 #include <map>
+#include <new>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
@@ -24,6 +27,15 @@ struct Part {
 };
 
 cv::Mat DecodeEmbedded(const aiTexture& texture, const std::filesystem::path& mesh_path) {
+  // Raw texels beyond 2^26 (an 8192 x 8192 image) or compressed sizes beyond int range are
+  // rejected before any allocation.
+  constexpr uint64_t kMaxTexels = uint64_t{1} << 26;
+  if (texture.pcData == nullptr || texture.mWidth == 0 ||
+      (texture.mHeight == 0 &&
+       texture.mWidth > static_cast<unsigned>(std::numeric_limits<int32_t>::max())) ||
+      (texture.mHeight != 0 && uint64_t{texture.mWidth} * texture.mHeight > kMaxTexels)) {
+    throw InputError(mesh_path, "embedded texture image has an invalid size");
+  }
   if (texture.mHeight == 0) {
     // Compressed (PNG/JPEG) bytes, mWidth of them.
     const cv::Mat bytes(1, static_cast<int>(texture.mWidth), CV_8U,
@@ -122,9 +134,11 @@ class AssimpSceneReader {
     for (unsigned f = 0; f < source.mNumFaces; ++f) {
       const aiFace& face = source.mFaces[f];
       if (face.mNumIndices != 3) continue;  // points and lines carry no surface
-      const int a = static_cast<int>(face.mIndices[0]);
-      const int b = static_cast<int>(face.mIndices[1]);
-      const int c = static_cast<int>(face.mIndices[2]);
+      // Indices outside the part stay invalid (-1) for CleanMesh to count.
+      const auto index = [n](unsigned i) { return i < n ? static_cast<int>(i) : -1; };
+      const int a = index(face.mIndices[0]);
+      const int b = index(face.mIndices[1]);
+      const int c = index(face.mIndices[2]);
       mesh.faces.emplace_back(a, mirrored ? c : b, mirrored ? b : c);
     }
     if (source.mMaterialIndex < scene_.mNumMaterials) {
@@ -212,7 +226,9 @@ Mesh MergeParts(std::vector<Part>& parts, const std::vector<cv::Mat>& textures) 
   for (const Part& part : parts) {
     const Mesh& m = part.mesh;
     const int base = static_cast<int>(merged.vertices.size());
-    for (const Eigen::Vector3i& f : m.faces) merged.faces.push_back(f + Eigen::Vector3i::Constant(base));
+    for (const Eigen::Vector3i& f : m.faces) {
+      merged.faces.push_back(f.unaryExpr([base](int i) { return i < 0 ? -1 : i + base; }));
+    }
     merged.vertices.insert(merged.vertices.end(), m.vertices.begin(), m.vertices.end());
     if (all_normals) {
       merged.vertex_normals.insert(merged.vertex_normals.end(), m.vertex_normals.begin(),
@@ -242,9 +258,7 @@ Mesh MergeParts(std::vector<Part>& parts, const std::vector<cv::Mat>& textures) 
   return merged;
 }
 
-}  // namespace
-
-Mesh LoadWithAssimp(const std::filesystem::path& path) {
+Mesh LoadWithAssimpUnchecked(const std::filesystem::path& path) {
   Assimp::Importer importer;
   // Cleaning is CleanMesh's job: no validation/degenerate-removal steps that would hide what
   // was wrong with the file. JoinIdenticalVertices re-shares the per-corner vertices that the
@@ -259,6 +273,16 @@ Mesh LoadWithAssimp(const std::filesystem::path& path) {
   Mesh mesh = MergeParts(parts, reader.textures());
   if (mesh.vertices.empty()) throw InputError(path, "mesh has no vertices");
   return mesh;
+}
+
+}  // namespace
+
+Mesh LoadWithAssimp(const std::filesystem::path& path) {
+  try {
+    return LoadWithAssimpUnchecked(path);
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "mesh too large for the available memory");
+  }
 }
 
 }  // namespace grcpose::mesh_internal

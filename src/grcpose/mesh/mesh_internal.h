@@ -3,6 +3,7 @@
 // Helpers shared by the mesh module's translation units; not part of the public API.
 
 #include <filesystem>
+#include <string_view>
 #include <vector>
 
 #include "grcpose/mesh/mesh.h"
@@ -12,7 +13,12 @@ namespace grcpose::mesh_internal {
 // Reads PLY (ascii, binary_little_endian, binary_big_endian) with our own parser, so that
 // vertex-only PLY point clouds, vertex order and unreferenced vertices survive (assimp's PLY
 // importer drops point clouds and re-indexes vertices). Polygons are fan-triangulated.
+// Allocations are bounded by the file: element counts are checked against the body size first;
+// a remaining std::bad_alloc becomes an InputError.
 Mesh ReadPly(const std::filesystem::path& path);
+// The same parser on bytes in memory (the fuzz target's entry); path names the file in errors
+// and locates a relative "comment TextureFile".
+Mesh ParsePly(std::string_view data, const std::filesystem::path& path);
 
 // OBJ, glTF, GLB and everything else assimp reads; sub-meshes merged with node transforms.
 Mesh LoadWithAssimp(const std::filesystem::path& path);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <new>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -72,11 +73,19 @@ Sim3d DefaultOnboardingChart(const Mesh& mesh, const OnboardingOptions& options)
 Sim3d ReadSimilarityJson(const std::filesystem::path& path) {
   std::ifstream in(path);
   if (!in) throw InputError(path, "cannot open similarity JSON");
+  // The file is a flat object; deeper nesting is damage (and printing it would recurse).
+  constexpr int kMaxDepth = 8;
+  const auto limit_depth = [&path](int depth, nlohmann::json::parse_event_t, nlohmann::json&) {
+    if (depth > kMaxDepth) throw InputError(path, "invalid JSON: nested too deeply");
+    return true;
+  };
   nlohmann::json root;
   try {
-    root = nlohmann::json::parse(in);
+    root = nlohmann::json::parse(in, limit_depth);
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, std::string("invalid JSON: ") + e.what());
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "similarity JSON too large for the available memory");
   }
   if (!root.is_object()) throw InputError(path, "similarity JSON must be an object");
 

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <new>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -17,6 +18,9 @@
 
 namespace grcpose::mesh_internal {
 namespace {
+
+// Vertex and face counts beyond int range cannot be indexed by Mesh::faces.
+constexpr int64_t kMaxPlyItems = std::numeric_limits<int32_t>::max();
 
 enum class Type { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
 
@@ -194,7 +198,14 @@ std::string ReadWholeFile(const std::filesystem::path& path) {
 
 Mesh ReadPly(const std::filesystem::path& path) {
   const std::string data = ReadWholeFile(path);
+  try {
+    return ParsePly(data, path);
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "PLY mesh too large for the available memory");
+  }
+}
 
+Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
   // Header: ASCII lines up to "end_header".
   std::vector<Element> elements;
   Format format = Format::kAscii;
@@ -206,7 +217,7 @@ Mesh ReadPly(const std::filesystem::path& path) {
   while (pos < data.size()) {
     const size_t eol = data.find('\n', pos);
     if (eol == std::string::npos) break;
-    std::string line = data.substr(pos, eol - pos);
+    std::string line(data.substr(pos, eol - pos));
     pos = eol + 1;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (first_line) {
@@ -276,7 +287,30 @@ Mesh ReadPly(const std::filesystem::path& path) {
   if (!header_done) throw InputError(path, "PLY header has no end_header");
   if (!have_format) throw InputError(path, "PLY header has no format line");
 
-  BodyReader reader(path, std::string_view(data).substr(pos), format);
+  // Declared counts against the body: every item of an element needs at least its scalar bytes
+  // (binary) or one character per property (ASCII), so a header cannot make the reader
+  // allocate more than the file can fill.
+  const std::string_view body = data.substr(pos);
+  for (const Element& element : elements) {
+    if (element.count == 0) continue;
+    if ((element.name == "vertex" || element.name == "face") && element.count > kMaxPlyItems) {
+      throw InputError(path, "PLY element '" + element.name + "' declares " +
+                                 std::to_string(element.count) + " items (limit " +
+                                 std::to_string(kMaxPlyItems) + ")");
+    }
+    int64_t min_bytes = 0;
+    for (const Property& p : element.properties) {
+      min_bytes += format == Format::kAscii ? 1 : TypeSize(p.is_list ? p.count_type : p.type);
+    }
+    if (min_bytes == 0) continue;  // an element without properties reads nothing
+    if (element.count > static_cast<int64_t>(body.size()) / min_bytes) {
+      throw InputError(path, "PLY header declares " + std::to_string(element.count) + " '" +
+                                 element.name + "' items but the body has only " +
+                                 std::to_string(body.size()) + " bytes (truncated file?)");
+    }
+  }
+
+  BodyReader reader(path, body, format);
   Mesh mesh;
   bool saw_vertices = false;
   for (const Element& element : elements) {
@@ -306,7 +340,11 @@ Mesh ReadPly(const std::filesystem::path& path) {
         for (size_t k = 0; k < element.properties.size(); ++k) {
           const Property& p = element.properties[k];
           if (p.is_list) {
-            const int64_t count = static_cast<int64_t>(reader.Read(p.count_type, "vertex"));
+            const double count_value = reader.Read(p.count_type, "vertex");
+            if (!(count_value >= 0.0) || count_value > 1e9) {
+              throw InputError(path, "bad PLY list length in element 'vertex'");
+            }
+            const int64_t count = static_cast<int64_t>(count_value);
             for (int64_t j = 0; j < count; ++j) reader.Read(p.type, "vertex");
             continue;
           }
@@ -370,7 +408,7 @@ Mesh ReadPly(const std::filesystem::path& path) {
           }
         }
       }
-    } else {
+    } else if (!element.properties.empty()) {
       for (int64_t i = 0; i < element.count; ++i) {
         for (const Property& p : element.properties) {
           if (p.is_list) {
