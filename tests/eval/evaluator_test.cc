@@ -120,6 +120,37 @@ TEST(EvaluatorTest, HandComputedScoresWithoutVsd) {
   EXPECT_EQ(r.per_scene.at(0).ar, s.ar);
 }
 
+TEST(EvaluatorTest, AddAucUsesRawErrorsBeyondTheSphereGate) {
+  // A 12 x 8 x 6 mm box (d = 15.6 mm) and an estimate 30.5 mm to the side: the translation
+  // error exceeds d, so BOP's gate makes MSSD (and the gated ADD of ADD-0.1d) +inf, but the
+  // AUC (METRICS.md "ADD / ADD-S AUC") uses the raw ADD = 30.5 mm and ADD-S <= 30.5 mm, both
+  // under 0.1 m.
+  const fs::path root = testing::TempDir();
+  TinyDataset spec;
+  TinyObject small;
+  small.obj_id = 1;
+  small.mesh_mm = BoxMesh(Vec3(12.0, 8.0, 6.0));
+  small.info.diameter_m = std::sqrt(144.0 + 64.0 + 36.0) / 1000.0;
+  small.info.min_m = Vec3(-0.006, -0.004, -0.003);
+  small.info.size_m = Vec3(0.012, 0.008, 0.006);
+  spec.objects = {small};
+  spec.write_depth = false;
+  TinyImage image;
+  image.gt = {InstanceAtMm(1, Vec3(0, 0, 400))};
+  spec.images = {image};
+  WriteTinyDataset(spec, root);
+  const std::vector<PoseEstimate> estimates = {
+      EstimateOf(0, 0, image.gt[0], 1.0, Vec3(30.5, 0, 0))};
+  const EvalScores s = Evaluate(root, estimates, FastOptions()).overall;
+  EXPECT_DOUBLE_EQ(s.ar_mssd, 0.0);
+  EXPECT_DOUBLE_EQ(*s.add_01d, 0.0);
+  // One error of 30.5 mm: Y = 1 from x = 0.031 on, (0.5 + 69) * 0.001 / 0.1 * 100 = 69.5.
+  ASSERT_TRUE(s.add_auc.has_value());
+  EXPECT_NEAR(*s.add_auc, 69.5, 1e-9);
+  ASSERT_TRUE(s.adds_auc.has_value());
+  EXPECT_GE(*s.adds_auc, 69.5);
+}
+
 TEST(EvaluatorTest, WithDepthArIsTheMeanOfThree) {
   const fs::path root = testing::TempDir();
   const HandCase c = MakeHandCase(/*depth=*/true);
@@ -182,12 +213,14 @@ TEST(EvaluatorTest, MssdExactlyAtAThresholdIsNotCorrect) {
   const EvalReport r =
       Evaluate(root, {EstimateOf(0, 0, im.gt[0], 1.0, Vec3(0, 0, 25))}, FastOptions());
   EXPECT_THAT(r.overall.recall_mssd, ::testing::ElementsAre(0, 0, 0, 0, 0, 1, 1, 1, 1, 1));
-  // A translation of exactly d (100 mm) is gated: MSSD, ADD, ADD-S = inf (ADD-S would be
-  // finite and below 0.1 m otherwise), VSD = 1 where the sphere projections do not overlap.
+  // A translation of exactly d (100 mm) is gated for the BOP figures: MSSD = inf, VSD = 1
+  // where the sphere projections do not overlap, and ADD-0.1d fails. The ADD-S AUC is not
+  // gated (METRICS.md "ADD / ADD-S AUC"): its raw ADD-S is below 0.1 m and counts.
   const EvalReport gated =
       Evaluate(root, {EstimateOf(0, 0, im.gt[0], 1.0, Vec3(100, 0, 0))}, FastOptions());
   EXPECT_EQ(gated.overall.ar_mssd, 0.0);
-  EXPECT_EQ(*gated.overall.adds_auc, 0.0);
+  EXPECT_GT(*gated.overall.adds_auc, 0.0);
+  EXPECT_EQ(*gated.overall.add_01d, 0.0);
   EXPECT_EQ(*gated.overall.ar_vsd, 0.0);
   const EvalReport near =
       Evaluate(root, {EstimateOf(0, 0, im.gt[0], 1.0, Vec3(99, 0, 0))}, FastOptions());

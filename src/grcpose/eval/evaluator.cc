@@ -43,9 +43,11 @@ struct EvalObject {
 };
 
 // Errors of one kept estimate against one valid GT instance. ADD/ADD-S only for the assigned
-// (top-1) pairs; NaN elsewhere.
+// (top-1) pairs; +inf elsewhere. add_mm/adds_mm carry BOP's sphere gate (for ADD-0.1d); the
+// AUC uses the raw values (METRICS.md "ADD / ADD-S AUC").
 struct PairErrors {
   double mssd_mm = 0, mspd_px = 0, add_mm = kInf, adds_mm = kInf, re_deg = 0, te_mm = 0;
+  double add_raw_mm = kInf, adds_raw_mm = kInf;
   VsdErrors vsd{};
 };
 
@@ -120,8 +122,13 @@ void ProcessImage(ImageTask& task, const std::map<int, EvalObject>& objects, boo
       const int e = target.assigned[g];
       if (e < 0) continue;
       PairErrors& pe = target.errors[static_cast<size_t>(e) * ng + g];
-      pe.add_mm = per_est[e]->Add(target.gt_poses[g]);
-      pe.adds_mm = per_est[e]->AddS(target.gt_poses[g]);
+      const PoseMm& gt = target.gt_poses[g];
+      pe.add_raw_mm = per_est[e]->AddRaw(gt);
+      pe.adds_raw_mm = per_est[e]->AddSRaw(gt);
+      const bool overlap = BoundingSpheresOverlap(target.est_poses[e].translation_mm,
+                                                  gt.translation_mm, obj.diameter_mm);
+      pe.add_mm = overlap ? pe.add_raw_mm : kInf;
+      pe.adds_mm = overlap ? pe.adds_raw_mm : kInf;
     }
   }
 }
@@ -573,8 +580,8 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
           continue;
         }
         const PairErrors& pe = target.errors[static_cast<size_t>(e) * ng + g];
-        t.add_m.push_back(pe.add_mm / 1000.0);
-        t.adds_m.push_back(pe.adds_mm / 1000.0);
+        t.add_m.push_back(pe.add_raw_mm / 1000.0);  // the AUC is not gated
+        t.adds_m.push_back(pe.adds_raw_mm / 1000.0);
         const double add_for_object = obj.symmetric ? pe.adds_mm : pe.add_mm;
         if (add_for_object / obj.diameter_mm < 0.1) ++t.add01d_ok;
         t.re_deg.push_back(pe.re_deg);

@@ -317,11 +317,17 @@ double EstimatePoseErrors::Mspd(const PoseMm& gt, const Mat3& k) const {
 
 double EstimatePoseErrors::Add(const PoseMm& gt) const {
   if (!BoundingSpheresOverlap(est_.translation_mm, gt.translation_mm, diameter_mm_)) return kInf;
-  return AddPosed(pts_est_, gt, pts_);
+  return AddRaw(gt);
 }
 
 double EstimatePoseErrors::AddS(const PoseMm& gt) const {
   if (!BoundingSpheresOverlap(est_.translation_mm, gt.translation_mm, diameter_mm_)) return kInf;
+  return AddSRaw(gt);
+}
+
+double EstimatePoseErrors::AddRaw(const PoseMm& gt) const { return AddPosed(pts_est_, gt, pts_); }
+
+double EstimatePoseErrors::AddSRaw(const PoseMm& gt) const {
   if (model_index_ != nullptr) {
     // Search in the model frame (x = R_e^T (y - t_e)); measure between the posed points.
     const Mat3 r_inv = est_.rotation.transpose();

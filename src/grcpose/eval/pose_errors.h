@@ -88,6 +88,9 @@ class EstimatePoseErrors {
   double Mspd(const PoseMm& gt, const Mat3& k) const;  // never gated
   double Add(const PoseMm& gt) const;                  // +inf when the spheres do not overlap
   double AddS(const PoseMm& gt) const;                 // +inf when the spheres do not overlap
+  // Raw (ungated) ADD and ADD-S, for the AUC (METRICS.md "ADD / ADD-S AUC": no gating there).
+  double AddRaw(const PoseMm& gt) const;
+  double AddSRaw(const PoseMm& gt) const;
 
  private:
   struct Index;
