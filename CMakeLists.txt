@@ -11,10 +11,23 @@ endif()
 option(GRCPOSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GRCPOSE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GRCPOSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(GRCPOSE_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; ASan + UBSan)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(GRCPOSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(GRCPOSE_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GRCPOSE_BUILD_FUZZ needs clang (libFuzzer), e.g. CC=clang-16 CXX=clang++-16; "
+                        "got ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  # Libraries get coverage instrumentation without libFuzzer's main; fuzz/CMakeLists.txt links
+  # the targets with -fsanitize=fuzzer,address,undefined. Any UB report aborts (a finding).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -gline-tables-only)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -48,6 +61,9 @@ if(GRCPOSE_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
   add_subdirectory(tests)
+endif()
+if(GRCPOSE_BUILD_FUZZ OR GRCPOSE_BUILD_TESTS)
+  add_subdirectory(fuzz)
 endif()
 if(GRCPOSE_BUILD_BENCH)
   find_package(benchmark REQUIRED)

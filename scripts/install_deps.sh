@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libopencv-dev libceres-dev libassimp-dev libqhull-dev
   nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libnanoflann-dev libdeflate-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang-16 libfuzzer-16-dev libclang-rt-16-dev
 )
 
 missing=()

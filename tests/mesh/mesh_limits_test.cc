@@ -18,8 +18,17 @@ namespace {
 
 using ::testing::HasSubstr;
 
+// Writes into the test's temporary folder (testing::TempDir() empties it, so it is taken once
+// per test).
 std::filesystem::path WriteText(const std::string& name, const std::string& text) {
-  const std::filesystem::path path = testing::TempDir() / name;
+  static std::string test_name;
+  static std::filesystem::path dir;
+  const std::string current = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  if (current != test_name) {
+    test_name = current;
+    dir = testing::TempDir();
+  }
+  const std::filesystem::path path = dir / name;
   std::ofstream out(path, std::ios::binary);
   out << text;
   return path;
@@ -115,6 +124,22 @@ TEST(ObjLimits, FaceIndicesOutsideTheMeshNeverWrapIntoValidOnes) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.path(), path);
   }
+}
+
+TEST(ObjLimits, MaterialStatementBeforeNewmtlIsAnInputError) {
+  // assimp 5.2 dereferences a null material for it (fuzz/corpus/obj/regress-map-before-newmtl).
+  const auto mtl = WriteText("pre.mtl", "# comment\nmap_Kd tex.png\nnewmtl a\n");
+  const auto path = WriteText("pre.obj", "mtllib pre.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  try {
+    LoadMesh(path);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), mtl);
+    EXPECT_THAT(e.what(), HasSubstr("before the first 'newmtl'"));
+  }
+  // Comments and blank lines before newmtl are fine.
+  WriteText("pre.mtl", "# comment\n\n  \r\nnewmtl a\nKd 1 0 0\n");
+  EXPECT_EQ(LoadMesh(path).vertices.size(), 3u);
 }
 
 TEST(SimilarityJsonLimits, DeepNestingIsAnInputError) {

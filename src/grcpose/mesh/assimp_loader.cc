@@ -4,12 +4,16 @@
 
 #include <algorithm>
 #include <assimp/Importer.hpp>
+#include <cctype>
 #include <cstdint>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <new>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "grcpose/core/error.h"
@@ -258,7 +262,63 @@ Mesh MergeParts(std::vector<Part>& parts, const std::vector<cv::Mat>& textures) 
   return merged;
 }
 
+std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+std::string_view TrimSpace(std::string_view s) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
+  return s;
+}
+
+// assimp 5.2's MTL reader writes a statement that comes before any "newmtl" into a material
+// that does not exist yet (a null pointer; found by fuzz/fuzz_obj.cc), so such a library is
+// rejected here, before assimp reads it.
+void CheckMaterialLibrary(const std::filesystem::path& mtl_path) {
+  const std::string text = ReadText(mtl_path);
+  std::string_view rest = text;
+  while (!rest.empty()) {
+    const size_t eol = rest.find_first_of("\r\n");
+    const std::string_view line = TrimSpace(rest.substr(0, eol));
+    rest.remove_prefix(eol == std::string_view::npos ? rest.size() : eol + 1);
+    if (line.empty() || line.front() == '#') continue;
+    if (line.substr(0, 6) == "newmtl") return;
+    throw InputError(mtl_path, "material statement before the first 'newmtl'");
+  }
+}
+
+// The material libraries an OBJ names ("mtllib a.mtl [b.mtl ...]"; assimp reads the rest of
+// the line as one name), checked where they exist.
+void CheckObjMaterialLibraries(const std::filesystem::path& obj_path) {
+  std::string extension = obj_path.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (extension != ".obj") return;
+  const std::string text = ReadText(obj_path);
+  for (size_t at = text.find("mtllib"); at != std::string::npos; at = text.find("mtllib", at + 6)) {
+    if (at > 0 && text[at - 1] != '\n' && text[at - 1] != '\r') continue;
+    const size_t eol = text.find_first_of("\r\n", at);
+    const std::string_view names = TrimSpace(
+        std::string_view(text).substr(at + 6, eol == std::string::npos ? eol : eol - at - 6));
+    std::vector<std::string_view> candidates = {names};
+    for (size_t i = 0; i < names.size();) {
+      const size_t end = std::min(names.find(' ', i), names.size());
+      if (end > i) candidates.push_back(names.substr(i, end - i));
+      i = end + 1;
+    }
+    for (const std::string_view name : candidates) {
+      if (name.empty()) continue;
+      const std::filesystem::path mtl = obj_path.parent_path() / std::string(name);
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(mtl, ec)) CheckMaterialLibrary(mtl);
+    }
+  }
+}
+
 Mesh LoadWithAssimpUnchecked(const std::filesystem::path& path) {
+  CheckObjMaterialLibraries(path);
   Assimp::Importer importer;
   // Cleaning is CleanMesh's job: no validation/degenerate-removal steps that would hide what
   // was wrong with the file. JoinIdenticalVertices re-shares the per-corner vertices that the
