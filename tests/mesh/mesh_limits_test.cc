@@ -142,6 +142,25 @@ TEST(ObjLimits, MaterialStatementBeforeNewmtlIsAnInputError) {
   EXPECT_EQ(LoadMesh(path).vertices.size(), 3u);
 }
 
+TEST(TextureLimits, TextureDeclaringAHugeSizeIsAnInputErrorNamingIt) {
+  // A PNG signature and an IHDR for 60000 x 60000 RGB with no data: rejected before decoding.
+  std::string png("\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR\0\0\xea\x60\0\0\xea\x60\x08\x02\0\0\0", 29);
+  png += std::string("\0\0\0\0\0\0\0\0IEND\0\0\0\0", 16);
+  const auto texture = WriteText("huge.png", png);
+  const auto path =
+      WriteText("textured.ply",
+                "ply\nformat ascii 1.0\ncomment TextureFile huge.png\nelement vertex 3\n"
+                "property float x\nproperty float y\nproperty float z\nend_header\n"
+                "0 0 0\n1 0 0\n0 1 0\n");
+  try {
+    LoadMesh(path);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), texture);
+    EXPECT_THAT(e.what(), HasSubstr("exceeds the limit"));
+  }
+}
+
 TEST(SimilarityJsonLimits, DeepNestingIsAnInputError) {
   const auto path = WriteText("nested.json", std::string(5000, '[') + std::string(5000, ']'));
   try {

@@ -1,3 +1,3 @@
 grcpose_module(core
-  SOURCES error.cc rng.cc atomic_file.cc allocator.cc
+  SOURCES error.cc rng.cc atomic_file.cc allocator.cc image_header.cc
   DEPS fmt::fmt)

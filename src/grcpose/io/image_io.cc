@@ -14,6 +14,7 @@
 
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/core/image_header.h"
 #include "grcpose/io/io_util.h"
 #include "grcpose/io/png_gray16.h"
 
@@ -24,9 +25,6 @@ namespace fs = std::filesystem;
 
 constexpr unsigned char kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
 constexpr const char* kCorrupt = "cannot decode image (truncated or corrupt)";
-// Largest image any reader accepts: 2^28 pixels (16384 x 16384), sides of at most 2^16.
-constexpr uint64_t kMaxImagePixels = uint64_t{1} << 28;
-constexpr uint64_t kMaxImageSide = uint64_t{1} << 16;
 
 bool IsPng(const std::string& bytes) {
   return bytes.size() >= 8 && std::memcmp(bytes.data(), kPngSignature, 8) == 0;
@@ -75,71 +73,11 @@ std::string CheckComplete(const std::string& bytes) {
   return {};
 }
 
-// The declared size of a PNG (IHDR) or JPEG (SOFn) against sane limits and against what the
-// file's bytes can encode, so that a damaged header cannot make the decoder allocate gigabytes
-// for a few bytes of data. Empty when plausible (or not PNG/JPEG), else the reason.
-std::string CheckDeclaredSize(const std::string& bytes) {
-  // min_bytes: the fewest file bytes that can encode the declared image.
-  uint64_t width = 0, height = 0, min_bytes = 0;
-  if (IsPng(bytes)) {
-    if (bytes.size() < 26 || bytes.compare(12, 4, "IHDR") != 0) {
-      return std::string(kCorrupt) + ": PNG does not start with IHDR";
-    }
-    width = ReadBigEndian32(bytes, 16);
-    height = ReadBigEndian32(bytes, 20);
-    const int bit_depth = static_cast<unsigned char>(bytes[24]);
-    const int colour_type = static_cast<unsigned char>(bytes[25]);
-    const uint64_t samples = colour_type == 2 ? 3 : colour_type == 4 ? 2 : colour_type == 6 ? 4 : 1;
-    // The inflated rows (filter byte + packed samples); deflate expands at most 1032:1.
-    const uint64_t row_bytes = (width * samples * static_cast<uint64_t>(bit_depth) + 7) / 8 + 1;
-    if (width <= kMaxImageSide && height <= kMaxImageSide) min_bytes = height * row_bytes / 1032;
-  } else if (IsJpeg(bytes)) {
-    // Walk the marker segments up to the first start-of-frame (SOF0..SOF15 except DHT, JPG,
-    // DAC); stop at the start of scan.
-    size_t at = 2;
-    while (at + 4 <= bytes.size() && static_cast<unsigned char>(bytes[at]) == 0xFF) {
-      const int marker = static_cast<unsigned char>(bytes[at + 1]);
-      if (marker == 0xFF) {  // fill byte
-        ++at;
-        continue;
-      }
-      const size_t length = size_t{static_cast<unsigned char>(bytes[at + 2])} << 8 |
-                            static_cast<unsigned char>(bytes[at + 3]);
-      if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
-        if (at + 10 > bytes.size() || length < 8) break;
-        height = size_t{static_cast<unsigned char>(bytes[at + 5])} << 8 |
-                 static_cast<unsigned char>(bytes[at + 6]);
-        width = size_t{static_cast<unsigned char>(bytes[at + 7])} << 8 |
-                static_cast<unsigned char>(bytes[at + 8]);
-        // 2000:1 is far above any real JPEG (a flat 4K frame is about 250:1).
-        min_bytes = width * height * 3 / 2000;  // sides < 2^16: no overflow
-        break;
-      }
-      if (marker == 0xDA || length < 2) break;
-      at += 2 + length;
-    }
-    if (width == 0 && height == 0) return {};  // no frame header: the decoder names it
-  } else {
-    return {};
-  }
-  if (width == 0 || height == 0) return std::string(kCorrupt) + ": image size is zero";
-  if (width > kMaxImageSide || height > kMaxImageSide || width * height > kMaxImagePixels) {
-    return "image size " + std::to_string(width) + "x" + std::to_string(height) +
-           " exceeds the limit of " + std::to_string(kMaxImagePixels) + " pixels";
-  }
-  if (min_bytes > bytes.size()) {
-    return std::string(kCorrupt) + ": header declares " + std::to_string(width) + "x" +
-           std::to_string(height) + " pixels, more than the " + std::to_string(bytes.size()) +
-           "-byte file can hold";
-  }
-  return {};
-}
-
 // Decodes with the given imdecode flags after the completeness and size checks. EXIF
 // orientation is ignored: intrinsics refer to the stored pixel grid.
 cv::Mat Decode(const fs::path& path, const std::string& bytes, int flags) {
   std::string why = CheckComplete(bytes);
-  if (why.empty()) why = CheckDeclaredSize(bytes);
+  if (why.empty()) why = CheckDeclaredImageSize(bytes);
   if (!why.empty()) throw InputError(path, why);
   cv::Mat image;
   try {

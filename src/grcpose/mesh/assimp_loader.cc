@@ -42,11 +42,8 @@ cv::Mat DecodeEmbedded(const aiTexture& texture, const std::filesystem::path& me
   }
   if (texture.mHeight == 0) {
     // Compressed (PNG/JPEG) bytes, mWidth of them.
-    const cv::Mat bytes(1, static_cast<int>(texture.mWidth), CV_8U,
-                        const_cast<aiTexel*>(texture.pcData));
-    cv::Mat image = cv::imdecode(bytes, cv::IMREAD_COLOR);
-    if (image.empty()) throw InputError(mesh_path, "cannot decode embedded texture image");
-    return image;
+    return DecodeTextureBytes(
+        std::string_view(reinterpret_cast<const char*>(texture.pcData), texture.mWidth), mesh_path);
   }
   // Raw ARGB8888 texels; aiTexel stores b, g, r, a in memory.
   cv::Mat image(static_cast<int>(texture.mHeight), static_cast<int>(texture.mWidth), CV_8UC3);

@@ -26,6 +26,9 @@ Mesh LoadWithAssimp(const std::filesystem::path& path);
 // Loads an image as CV_8UC3 BGR; empty when the file does not exist. Throws InputError naming
 // the image when it exists but cannot be decoded.
 cv::Mat ReadTextureImage(const std::filesystem::path& image_path);
+// Decodes PNG/JPEG/... bytes as CV_8UC3 BGR after the declared-size check
+// (core/image_header.h); InputError naming path when they cannot be decoded.
+cv::Mat DecodeTextureBytes(std::string_view bytes, const std::filesystem::path& path);
 
 // Bilinear texture lookup at uv (v up, as OBJ/glTF after assimp): RGB in [0, 1]. uv outside
 // [0, 1) wraps (repeat), neighbours clamp at the image border. Accepts 8-bit 1, 3 or 4 channels

@@ -1,18 +1,50 @@
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <new>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "grcpose/core/error.h"
+#include "grcpose/core/image_header.h"
 #include "grcpose/mesh/mesh_internal.h"
 
 namespace grcpose::mesh_internal {
 
+cv::Mat DecodeTextureBytes(std::string_view bytes, const std::filesystem::path& path) {
+  if (const std::string why = CheckDeclaredImageSize(bytes); !why.empty()) {
+    throw InputError(path, "texture image: " + why);
+  }
+  if (bytes.empty() || bytes.size() > static_cast<size_t>(std::numeric_limits<int>::max())) {
+    throw InputError(path, "cannot decode texture image (empty or over 2 GiB)");
+  }
+  cv::Mat image;
+  try {
+    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+    image = cv::imdecode(buffer, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError(path, std::string("cannot decode texture image: ") + e.what());
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "texture image too large for the available memory");
+  }
+  if (image.empty()) throw InputError(path, "cannot decode texture image");
+  return image;
+}
+
 cv::Mat ReadTextureImage(const std::filesystem::path& image_path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(image_path, ec)) return {};
-  cv::Mat image = cv::imread(image_path.string(), cv::IMREAD_COLOR);
-  if (image.empty()) throw InputError(image_path, "cannot decode texture image");
-  return image;
+  std::ifstream in(image_path, std::ios::binary);
+  if (!in) throw InputError(image_path, "cannot open texture image");
+  std::string bytes;
+  try {
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  } catch (const std::bad_alloc&) {
+    throw InputError(image_path, "texture image too large for the available memory");
+  }
+  return DecodeTextureBytes(bytes, image_path);
 }
 
 Vec3 SampleTextureRgb(const cv::Mat& texture, const Eigen::Vector2f& uv) {
