@@ -26,8 +26,11 @@ if(GRCPOSE_BUILD_FUZZ)
   endif()
   # Libraries get coverage instrumentation without libFuzzer's main; fuzz/CMakeLists.txt links
   # the targets with -fsanitize=fuzzer,address,undefined. Any UB report aborts (a finding).
+  # FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION (the libFuzzer convention) lets parsers skip
+  # checksums that random mutations cannot satisfy (png_gray16.cc: chunk CRCs).
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer -gline-tables-only)
+  add_compile_definitions(FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -88,7 +88,12 @@ std::optional<cv::Mat> DecodeGray16Png(std::string_view bytes) {
     const unsigned char* type = data + pos + 4;
     const unsigned char* body = type + 4;
     const uint32_t crc = BigEndian32(body + length);
+#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+    // (The fuzz build skips the CRC so that mutated chunks reach the decoder, as libpng does.)
     if (libdeflate_crc32(0, type, length + 4u) != crc) return std::nullopt;
+#else
+    (void)crc;
+#endif
     const std::string_view name(reinterpret_cast<const char*>(type), 4);
     if (!have_header) {
       // IHDR: width, height, bit depth 16, colour type 0 (grey), compression, filter and
