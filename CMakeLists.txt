@@ -14,10 +14,26 @@ option(GRCPOSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(GRCPOSE_BUILD_PYTHON "Build the Python module (pybind11) when pybind11 is installed" ON)
 # The static libraries also go into the Python module (a shared object).
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+option(GRCPOSE_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; ASan + UBSan)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(GRCPOSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(GRCPOSE_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GRCPOSE_BUILD_FUZZ needs clang (libFuzzer), e.g. CC=clang-16 CXX=clang++-16; "
+                        "got ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  # Libraries get coverage instrumentation without libFuzzer's main; fuzz/CMakeLists.txt links
+  # the targets with -fsanitize=fuzzer,address,undefined. Any UB report aborts (a finding).
+  # FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION (the libFuzzer convention) lets parsers skip
+  # checksums that random mutations cannot satisfy (png_gray16.cc: chunk CRCs).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -gline-tables-only)
+  add_compile_definitions(FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -96,6 +112,9 @@ if(GRCPOSE_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
   add_subdirectory(tests)
+endif()
+if(GRCPOSE_BUILD_FUZZ OR GRCPOSE_BUILD_TESTS)
+  add_subdirectory(fuzz)
 endif()
 if(GRCPOSE_BUILD_BENCH)
   find_package(benchmark REQUIRED)

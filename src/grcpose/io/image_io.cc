@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
+#include <new>
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <string>
@@ -12,8 +14,9 @@
 
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
-#include "grcpose/io/png_gray16.h"
+#include "grcpose/core/image_header.h"
 #include "grcpose/io/io_util.h"
+#include "grcpose/io/png_gray16.h"
 
 namespace grcpose {
 namespace {
@@ -44,6 +47,9 @@ uint32_t ReadBigEndian32(const std::string& bytes, size_t at) {
 // EOI marker FF D9 (trailing zero padding allowed). Empty when complete, else the reason.
 std::string CheckComplete(const std::string& bytes) {
   if (bytes.empty()) return std::string(kCorrupt) + ": empty file";
+  if (bytes.size() > static_cast<size_t>(std::numeric_limits<int>::max())) {
+    return "image file too large (over 2 GiB)";
+  }
   if (IsPng(bytes)) {
     size_t at = 8;
     while (true) {
@@ -67,10 +73,11 @@ std::string CheckComplete(const std::string& bytes) {
   return {};
 }
 
-// Decodes with the given imdecode flags after the completeness check. EXIF orientation is
-// ignored: intrinsics refer to the stored pixel grid.
+// Decodes with the given imdecode flags after the completeness and size checks. EXIF
+// orientation is ignored: intrinsics refer to the stored pixel grid.
 cv::Mat Decode(const fs::path& path, const std::string& bytes, int flags) {
-  const std::string why = CheckComplete(bytes);
+  std::string why = CheckComplete(bytes);
+  if (why.empty()) why = CheckDeclaredImageSize(bytes);
   if (!why.empty()) throw InputError(path, why);
   cv::Mat image;
   try {
@@ -79,6 +86,8 @@ cv::Mat Decode(const fs::path& path, const std::string& bytes, int flags) {
     image = cv::imdecode(buffer, flags | cv::IMREAD_IGNORE_ORIENTATION);
   } catch (const cv::Exception& e) {
     throw InputError(path, std::string(kCorrupt) + ": " + e.what());
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "image too large for the available memory");
   }
   if (image.empty()) throw InputError(path, kCorrupt);
   return image;

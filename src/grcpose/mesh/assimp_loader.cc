@@ -4,9 +4,16 @@
 
 #include <algorithm>
 #include <assimp/Importer.hpp>
+#include <cctype>
+#include <cstdint>
+#include <fstream>
+#include <iterator>
+#include <limits>
 #include <map>
+#include <new>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "grcpose/core/error.h"
@@ -24,13 +31,19 @@ struct Part {
 };
 
 cv::Mat DecodeEmbedded(const aiTexture& texture, const std::filesystem::path& mesh_path) {
+  // Raw texels beyond 2^26 (an 8192 x 8192 image) or compressed sizes beyond int range are
+  // rejected before any allocation.
+  constexpr uint64_t kMaxTexels = uint64_t{1} << 26;
+  if (texture.pcData == nullptr || texture.mWidth == 0 ||
+      (texture.mHeight == 0 &&
+       texture.mWidth > static_cast<unsigned>(std::numeric_limits<int32_t>::max())) ||
+      (texture.mHeight != 0 && uint64_t{texture.mWidth} * texture.mHeight > kMaxTexels)) {
+    throw InputError(mesh_path, "embedded texture image has an invalid size");
+  }
   if (texture.mHeight == 0) {
     // Compressed (PNG/JPEG) bytes, mWidth of them.
-    const cv::Mat bytes(1, static_cast<int>(texture.mWidth), CV_8U,
-                        const_cast<aiTexel*>(texture.pcData));
-    cv::Mat image = cv::imdecode(bytes, cv::IMREAD_COLOR);
-    if (image.empty()) throw InputError(mesh_path, "cannot decode embedded texture image");
-    return image;
+    return DecodeTextureBytes(
+        std::string_view(reinterpret_cast<const char*>(texture.pcData), texture.mWidth), mesh_path);
   }
   // Raw ARGB8888 texels; aiTexel stores b, g, r, a in memory.
   cv::Mat image(static_cast<int>(texture.mHeight), static_cast<int>(texture.mWidth), CV_8UC3);
@@ -122,9 +135,11 @@ class AssimpSceneReader {
     for (unsigned f = 0; f < source.mNumFaces; ++f) {
       const aiFace& face = source.mFaces[f];
       if (face.mNumIndices != 3) continue;  // points and lines carry no surface
-      const int a = static_cast<int>(face.mIndices[0]);
-      const int b = static_cast<int>(face.mIndices[1]);
-      const int c = static_cast<int>(face.mIndices[2]);
+      // Indices outside the part stay invalid (-1) for CleanMesh to count.
+      const auto index = [n](unsigned i) { return i < n ? static_cast<int>(i) : -1; };
+      const int a = index(face.mIndices[0]);
+      const int b = index(face.mIndices[1]);
+      const int c = index(face.mIndices[2]);
       mesh.faces.emplace_back(a, mirrored ? c : b, mirrored ? b : c);
     }
     if (source.mMaterialIndex < scene_.mNumMaterials) {
@@ -212,7 +227,9 @@ Mesh MergeParts(std::vector<Part>& parts, const std::vector<cv::Mat>& textures) 
   for (const Part& part : parts) {
     const Mesh& m = part.mesh;
     const int base = static_cast<int>(merged.vertices.size());
-    for (const Eigen::Vector3i& f : m.faces) merged.faces.push_back(f + Eigen::Vector3i::Constant(base));
+    for (const Eigen::Vector3i& f : m.faces) {
+      merged.faces.push_back(f.unaryExpr([base](int i) { return i < 0 ? -1 : i + base; }));
+    }
     merged.vertices.insert(merged.vertices.end(), m.vertices.begin(), m.vertices.end());
     if (all_normals) {
       merged.vertex_normals.insert(merged.vertex_normals.end(), m.vertex_normals.begin(),
@@ -242,9 +259,63 @@ Mesh MergeParts(std::vector<Part>& parts, const std::vector<cv::Mat>& textures) 
   return merged;
 }
 
-}  // namespace
+std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
 
-Mesh LoadWithAssimp(const std::filesystem::path& path) {
+std::string_view TrimSpace(std::string_view s) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
+  return s;
+}
+
+// assimp 5.2's MTL reader writes a statement that comes before any "newmtl" into a material
+// that does not exist yet (a null pointer; found by fuzz/fuzz_obj.cc), so such a library is
+// rejected here, before assimp reads it.
+void CheckMaterialLibrary(const std::filesystem::path& mtl_path) {
+  const std::string text = ReadText(mtl_path);
+  std::string_view rest = text;
+  while (!rest.empty()) {
+    const size_t eol = rest.find_first_of("\r\n");
+    const std::string_view line = TrimSpace(rest.substr(0, eol));
+    rest.remove_prefix(eol == std::string_view::npos ? rest.size() : eol + 1);
+    if (line.empty() || line.front() == '#') continue;
+    if (line.substr(0, 6) == "newmtl") return;
+    throw InputError(mtl_path, "material statement before the first 'newmtl'");
+  }
+}
+
+// The material libraries an OBJ names ("mtllib a.mtl [b.mtl ...]"; assimp reads the rest of
+// the line as one name), checked where they exist.
+void CheckObjMaterialLibraries(const std::filesystem::path& obj_path) {
+  std::string extension = obj_path.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (extension != ".obj") return;
+  const std::string text = ReadText(obj_path);
+  for (size_t at = text.find("mtllib"); at != std::string::npos; at = text.find("mtllib", at + 6)) {
+    if (at > 0 && text[at - 1] != '\n' && text[at - 1] != '\r') continue;
+    const size_t eol = text.find_first_of("\r\n", at);
+    const std::string_view names = TrimSpace(
+        std::string_view(text).substr(at + 6, eol == std::string::npos ? eol : eol - at - 6));
+    std::vector<std::string_view> candidates = {names};
+    for (size_t i = 0; i < names.size();) {
+      const size_t end = std::min(names.find(' ', i), names.size());
+      if (end > i) candidates.push_back(names.substr(i, end - i));
+      i = end + 1;
+    }
+    for (const std::string_view name : candidates) {
+      if (name.empty()) continue;
+      const std::filesystem::path mtl = obj_path.parent_path() / std::string(name);
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(mtl, ec)) CheckMaterialLibrary(mtl);
+    }
+  }
+}
+
+Mesh LoadWithAssimpUnchecked(const std::filesystem::path& path) {
+  CheckObjMaterialLibraries(path);
   Assimp::Importer importer;
   // Cleaning is CleanMesh's job: no validation/degenerate-removal steps that would hide what
   // was wrong with the file. JoinIdenticalVertices re-shares the per-corner vertices that the
@@ -259,6 +330,16 @@ Mesh LoadWithAssimp(const std::filesystem::path& path) {
   Mesh mesh = MergeParts(parts, reader.textures());
   if (mesh.vertices.empty()) throw InputError(path, "mesh has no vertices");
   return mesh;
+}
+
+}  // namespace
+
+Mesh LoadWithAssimp(const std::filesystem::path& path) {
+  try {
+    return LoadWithAssimpUnchecked(path);
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "mesh too large for the available memory");
+  }
 }
 
 }  // namespace grcpose::mesh_internal
