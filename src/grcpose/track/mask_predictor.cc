@@ -167,7 +167,10 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   if (area < options_.min_pixels) return out;
   const cv::Rect box = cv::boundingRect(silhouette);
   const int band = options_.band_px;
-  const int reach = widen ? std::max(band, std::max(box.width, box.height) / 3) : band;
+  // The mask may reach beyond S by a sixth of the object's size (it follows the image, not
+  // only the predicted pose), a third when the pose is stale.
+  const int size_px = std::max(box.width, box.height);
+  const int reach = std::max(band, widen ? size_px / 3 : size_px / 6);
   const cv::Rect roi = Padded(box, reach + 1, frame.bgr.size());
   cv::Mat inner, outer;
   cv::erode(silhouette(roi), inner, Ellipse(band));
@@ -212,11 +215,14 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
     }
   }
   cv::morphologyEx(out.mask(roi), out.mask(roi), cv::MORPH_OPEN, Ellipse(1));
-  // Support: depth agreement where measured, else how clearly object-coloured the silhouette
-  // is (colours the model has never seen, P = 0.5, count as no support).
+  // Support: how clearly object-coloured the silhouette is (colours the model has never seen,
+  // P = 0.5, count as none) and, where depth is measured, the fraction of it on the rendered
+  // surface, discounted when the colour disagrees (a pose drifted onto a supporting surface
+  // agrees with its depth).
   const double colour_support = colour_.Empty() ? 0.0 : colour_evidence / area;
   out.support = has_depth && depth_checked > area / 4
-                    ? static_cast<double>(depth_agree) / depth_checked
+                    ? static_cast<double>(depth_agree) / depth_checked *
+                          (colour_.Empty() ? 1.0 : std::min(1.0, colour_support / 0.5))
                     : colour_support;
   out.reliable = out.support >= options_.min_support && kept >= options_.min_pixels;
   if (!out.reliable && out.support < 0.5 * options_.min_support) out.mask.setTo(0);
