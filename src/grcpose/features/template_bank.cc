@@ -381,18 +381,6 @@ cv::Rect ReadRect(BinaryReader& in) {
   r.height = in.Pod<int32_t>();
   return r;
 }
-void WriteSim3(BinaryWriter& out, const Sim3d& p) {
-  out.Matrix(p.rotation);
-  out.Matrix(p.translation);
-  out.Pod(p.scale);
-}
-Sim3d ReadSim3(BinaryReader& in) {
-  Sim3d p;
-  in.Matrix(p.rotation);
-  in.Matrix(p.translation);
-  p.scale = in.Pod<double>();
-  return p;
-}
 
 void WriteView(BinaryWriter& out, const TemplateView& v) {
   WriteSim3(out, v.cam_from_obj);

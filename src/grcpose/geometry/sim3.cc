@@ -62,4 +62,18 @@ Sim3d operator*(const Sim3d& c_from_b, const Sim3d& b_from_a) {
   return c_from_a;
 }
 
+void WriteSim3(BinaryWriter& out, const Sim3d& pose) {
+  out.Matrix(pose.rotation);
+  out.Matrix(pose.translation);
+  out.Pod(pose.scale);
+}
+
+Sim3d ReadSim3(BinaryReader& in) {
+  Sim3d pose;
+  in.Matrix(pose.rotation);
+  in.Matrix(pose.translation);
+  pose.scale = in.Pod<double>();
+  return pose;
+}
+
 }  // namespace grcpose

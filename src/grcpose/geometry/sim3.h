@@ -2,6 +2,7 @@
 
 #include <string>
 
+#include "grcpose/core/binary_io.h"
 #include "grcpose/geometry/so3.h"
 
 namespace grcpose {
@@ -43,5 +44,9 @@ inline double RotationDistance(const Sim3d& a, const Sim3d& b) {
 inline double TranslationDistance(const Sim3d& a, const Sim3d& b) {
   return (a.translation - b.translation).norm();
 }
+
+// Binary cache files (core/binary_io.h): rotation, translation, scale.
+void WriteSim3(BinaryWriter& out, const Sim3d& pose);
+Sim3d ReadSim3(BinaryReader& in);
 
 }  // namespace grcpose

@@ -98,18 +98,6 @@ std::string FileBytes(const std::filesystem::path& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-void WriteSim3(BinaryWriter& out, const Sim3d& p) {
-  out.Matrix(p.rotation);
-  out.Matrix(p.translation);
-  out.Pod(p.scale);
-}
-Sim3d ReadSim3(BinaryReader& in) {
-  Sim3d p;
-  in.Matrix(p.rotation);
-  in.Matrix(p.translation);
-  p.scale = in.Pod<double>();
-  return p;
-}
 
 void WriteMesh(BinaryWriter& out, const Mesh& m) {
   out.EigenVectors(m.vertices);
