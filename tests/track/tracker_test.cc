@@ -227,9 +227,102 @@ TEST(MaskPredictor, WithoutPoseOrColourModelPredictsNothing) {
   EXPECT_FALSE(bad.Validate().empty());
 }
 
+// Refinement of the causal output (issue 14): on the moving box it tracks at least as well as
+// without it (mean errors within 10% plus 0.3 deg / 1 mm), stays finite and reports itself.
+TEST_P(TrackerTest, RefinementTracksAtLeastAsWellAsWithout) {
+  const PinholeCamera camera = testing::TestCamera();
+  auto run = [&](int iterations, std::vector<StepResult>* steps) {
+    TrackerOptions options;
+    options.frame.top_k = 24;
+    options.refine.refine.iterations = iterations;
+    Tracker tracker(options, object_, bank_, extractor_);
+    for (int t = 0; t < 10; ++t) {
+      steps->push_back(tracker.Step(testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam())));
+    }
+    const SequenceResult seq = tracker.Finish();
+    for (size_t t = 0; t < seq.smoothed.size(); ++t) {
+      EXPECT_TRUE(seq.smoothed[t].AllFinite());
+      EXPECT_TRUE(seq.viterbi[t].AllFinite());
+    }
+  };
+  std::vector<StepResult> off, on;
+  run(0, &off);
+  run(10, &on);
+  const Sim3d obj_from_mesh = object_.obj_from_mesh;
+  double rot_off = 0, rot_on = 0, trans_off = 0, trans_on = 0;
+  for (int t = 0; t < 10; ++t) {
+    const Sim3d truth = PoseAt(t) * obj_from_mesh.Inverse();
+    ASSERT_TRUE(on[t].cam_from_obj.AllFinite()) << "frame " << t;
+    ASSERT_TRUE(std::isfinite(on[t].confidence));
+    EXPECT_FALSE(off[t].refine.ran);
+    EXPECT_TRUE(on[t].refine.ran) << "frame " << t;
+    EXPECT_TRUE(std::isfinite(on[t].refine.loss_before) && std::isfinite(on[t].refine.loss_after));
+    if (on[t].refine.accepted) EXPECT_LE(on[t].refine.loss_after, on[t].refine.loss_before);
+    EXPECT_GE(on[t].refine.fusion_weight, 0.0);
+    EXPECT_LE(on[t].refine.fusion_weight, 1.0);
+    rot_off += RotationDistance(off[t].cam_from_obj, truth) * 180 / M_PI / 10;
+    rot_on += RotationDistance(on[t].cam_from_obj, truth) * 180 / M_PI / 10;
+    trans_off += TranslationDistance(off[t].cam_from_obj, truth) / 10;
+    trans_on += TranslationDistance(on[t].cam_from_obj, truth) / 10;
+  }
+  EXPECT_LE(rot_on, 1.1 * rot_off + 0.3) << "mean rotation error, deg";
+  EXPECT_LE(trans_on, 1.1 * trans_off + 0.001) << "mean translation error, m";
+}
+
+// refine.iterations = 0 turns every stage off: the poses are those of the unrefined tracker bit
+// for bit, whatever the other refinement options say.
+TEST_P(TrackerTest, ZeroRefineIterationsReproduceTheUnrefinedTracker) {
+  const PinholeCamera camera = testing::TestCamera();
+  auto run = [&](const TrackRefineOptions& refine) {
+    TrackerOptions options;
+    options.frame.top_k = 24;
+    options.refine = refine;
+    Tracker tracker(options, object_, bank_, extractor_);
+    std::vector<Sim3d> poses;
+    for (int t = 0; t < 5; ++t) {
+      const StepResult s =
+          tracker.Step(testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam()));
+      EXPECT_FALSE(s.refine.ran);
+      EXPECT_EQ(s.ms_refine, 0.0);
+      poses.push_back(s.cam_from_obj);
+    }
+    const SequenceResult seq = tracker.Finish();
+    poses.insert(poses.end(), seq.smoothed.begin(), seq.smoothed.end());
+    return poses;
+  };
+  TrackRefineOptions plain;
+  plain.map = false;  // no stage at all: the code path of the tracker before refinement
+  plain.refine.iterations = 0;
+  TrackRefineOptions zero;
+  zero.refine.iterations = 0;
+  zero.candidates = 8;
+  zero.propagated = 8;
+  zero.output = RefineOutput::kFused;
+  const std::vector<Sim3d> a = run(plain), b = run(zero);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].rotation, b[i].rotation) << i;
+    EXPECT_EQ(a[i].translation, b[i].translation) << i;
+    EXPECT_EQ(a[i].scale, b[i].scale) << i;
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Lanes, TrackerTest,
                          ::testing::Values(DepthKind::kMeasured, DepthKind::kNone),
                          [](const auto& info) { return std::string(DepthKindName(info.param)); });
+
+TEST(TrackerOptionsTest, RefineOptionsAreValidated) {
+  TrackerOptions options;
+  EXPECT_TRUE(options.Validate().empty());
+  options.refine.candidates = -1;
+  EXPECT_FALSE(options.Validate().empty());
+  options = TrackerOptions{};
+  options.refine.refine.iterations = -1;
+  EXPECT_FALSE(options.Validate().empty());
+  options = TrackerOptions{};
+  options.refine.min_support_radius_rad = std::nan("");
+  EXPECT_FALSE(options.Validate().empty());
+}
 
 TEST(TrackerInput, MalformedFrameIsInputError) {
   Rng rng(3);

@@ -60,6 +60,33 @@ void AddTrackCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads: whole tracks in parallel, the rest over each frame's candidates")->default_val(1);
   cmd->add_option("--seed", options->seed, "Seed of every random choice")->default_val(0);
+  cmd->add_option("--refine-iters", options->tracker.refine.refine.iterations,
+                  "Dense refinement iterations per refined pose (0 disables every refinement "
+                  "stage; paper settings 0/10/20/40/100)")
+      ->capture_default_str();
+  auto refine_output = std::make_shared<std::string>(RefineOutputName(options->tracker.refine.output));
+  cmd->add_option("--refine-output", *refine_output,
+                  "Released causal pose: refined (the refined MAP) | fused (paper eq. A6: the MAP's "
+                  "translation and scale, rotation moved towards the refined one inside the "
+                  "trust region)")
+      ->check(CLI::IsMember({"refined", "fused"}))
+      ->capture_default_str();
+  cmd->add_flag("--no-refine-map", [options](int64_t) { options->tracker.refine.map = false; },
+                "Do not refine the causal MAP of each frame");
+  cmd->add_flag("--no-refine-feedback", [options](int64_t) { options->tracker.refine.feed_back = false; },
+                "The refined MAP is released but does not replace the MAP row in the next frame's "
+                "H_prop and in the stored bank");
+  cmd->add_option("--refine-candidates", options->tracker.refine.candidates,
+                  "Candidates of highest emission refined before the filter (0 = none)")
+      ->capture_default_str();
+  cmd->add_option("--refine-propagated", options->tracker.refine.propagated,
+                  "Leading H_prop candidates refined against the new frame before the pool (0 = none)")
+      ->capture_default_str();
+  cmd->add_flag("--no-refine-offline", [options](int64_t) { options->refine_offline = false; },
+                "Smoothed / Viterbi outputs as decoded (default: frames whose pose differs from the "
+                "causal one are read again and the pose refined)");
+  cmd->add_flag("--no-refine-color", [options](int64_t) { options->tracker.refine.use_color = false; },
+                "Refinement without the colour term");
   auto masks_mode = std::make_shared<std::string>("auto");
   cmd->add_option("--masks-mode", *masks_mode,
                   "auto: frames without a mask file get a mask predicted by the tracker | first: "
@@ -92,6 +119,8 @@ void AddTrackCommand(CLI::App& app) {
                      : *masks_mode == "every" ? MasksMode::kEvery
                                               : MasksMode::kAuto;
     job.on_bad_frame = *on_bad_frame == "fail" ? BadFramePolicy::kFail : BadFramePolicy::kSkip;
+    job.tracker.refine.output =
+        *refine_output == "fused" ? RefineOutput::kFused : RefineOutput::kRefined;
     const TrackJobSummary s = RunTrackJob(job);
     if (!s.bad_frames.empty()) {
       fmt::print(stderr, "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",

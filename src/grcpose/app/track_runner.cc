@@ -291,8 +291,22 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
                                         So3Log(s.motion.edge.rotation).z()}},
                       {"translation_m", {s.motion.edge.translation.x(), s.motion.edge.translation.y(),
                                          s.motion.edge.translation.z()}}}},
+          {"refine", {{"ran", s.refine.ran}, {"loss_before", s.refine.loss_before},
+                      {"loss_after", s.refine.loss_after}, {"iterations", s.refine.iterations},
+                      {"renders", s.refine.renders}, {"accepted", s.refine.accepted},
+                      {"message", s.refine.message},
+                      {"support_radius_rad", s.refine.support_radius_rad},
+                      {"fusion_confidence", s.refine.fusion_confidence},
+                      {"fusion_weight", s.refine.fusion_weight},
+                      {"rotation_change_rad", s.refine.rotation_change_rad},
+                      {"translation_change_m", s.refine.translation_change_m},
+                      {"scale_change", s.refine.scale_change},
+                      {"candidates_refined", s.refine.candidates_refined},
+                      {"candidates_accepted", s.refine.candidates_accepted},
+                      {"propagated_refined", s.refine.propagated_refined},
+                      {"propagated_accepted", s.refine.propagated_accepted}}},
           {"ms", {{"descriptors", s.ms_descriptors}, {"motion", s.ms_motion},
-                  {"refine", d.ms_refine}, {"observation", d.ms_observation}, {"retrieval", d.ms_retrieval},
+                  {"refine", d.ms_refine}, {"dense_refine", s.ms_refine}, {"observation", d.ms_observation}, {"retrieval", d.ms_retrieval},
                   {"geometric", d.ms_geometric}, {"matching", d.ms_matching},
                   {"solving", d.ms_solving}, {"emission", d.ms_emission},
                   {"filter", s.ms_filter}, {"memory", s.ms_memory}, {"mask", s.ms_mask},
@@ -410,6 +424,18 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   std::vector<char> has_pose(src.im_ids.size(), 0);
   std::vector<PinholeCamera> cameras(src.im_ids.size());
   std::vector<char> skipped(src.im_ids.size(), 0);
+  // For refining the offline outputs: each frame's released causal pose, visibility and the mask
+  // the tracker refined against (its bounding-box crop).
+  const bool refine_offline = options.refine_offline && !options.framewise &&
+                              (options.all_modes || options.mode != OutputMode::kCausal) &&
+                              tracker_options.refine.map && tracker_options.refine.Enabled();
+  struct KeptMask {
+    cv::Rect box;
+    cv::Mat crop;
+    bool usable = false;
+  };
+  std::vector<KeptMask> kept_masks(refine_offline ? src.im_ids.size() : 0);
+  std::vector<char> visible(src.im_ids.size(), 0);
   for (size_t k = 0; k < src.im_ids.size(); ++k) {
     std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
     if (!read) {
@@ -447,6 +473,12 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     } else {
       const StepResult s = tracker.Step(frame);
       frame_seconds[k] = s.seconds;
+      visible[k] = s.visible;
+      if (refine_offline && s.refine_mask_usable && !s.mask.empty()) {
+        kept_masks[k].box = cv::boundingRect(s.mask);
+        kept_masks[k].crop = s.mask(kept_masks[k].box).clone();
+        kept_masks[k].usable = true;
+      }
       if (s.has_pose) {
         poses[k] = {s.cam_from_obj, s.confidence};
         has_pose[k] = 1;
@@ -480,6 +512,43 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
                    : std::make_pair(seq.viterbi[k], seq.viterbi_confidence[k]);
         h[k] = 1;
       }
+    }
+    // Refinement of the offline outputs against their frames, read again (the tracker keeps no
+    // images); a pose equal to the causal one was refined in Step() already.
+    if (refine_offline) {
+      const auto t1 = std::chrono::steady_clock::now();
+      for (size_t k = 0; k < src.im_ids.size(); ++k) {
+        if (skipped[k] || !visible[k]) continue;
+        std::optional<FrameInput> frame;
+        std::optional<std::pair<Sim3d, Sim3d>> done;  // (decoded, refined) of this frame
+        auto same = [](const Sim3d& a, const Sim3d& b) {
+          return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
+        };
+        for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
+          if (!options.all_modes && mode != options.mode) continue;
+          auto& pose = mode_poses[mode][k];
+          if (!mode_has_pose[mode][k] || (has_pose[k] && same(pose.first, poses[k].first))) continue;
+          if (done && same(pose.first, done->first)) {
+            pose.first = done->second;
+            continue;
+          }
+          if (!frame) {
+            try {
+              frame = src.load(k);
+            } catch (const InputError&) {
+              break;  // read once already; if it fails now the decoded pose stays
+            }
+            frame->mask = cv::Mat::zeros(frame->bgr.size(), CV_8U);
+            if (kept_masks[k].usable) kept_masks[k].crop.copyTo(frame->mask(kept_masks[k].box));
+          }
+          const RefineResult r = tracker.RefineAgainst(*frame, kept_masks[k].usable, pose.first);
+          const Sim3d decoded = pose.first;
+          if (r.accepted && r.cam_from_obj.AllFinite()) pose.first = r.cam_from_obj;
+          done = std::make_pair(decoded, pose.first);
+        }
+      }
+      offline_per_frame += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() /
+                           std::max<size_t>(1, src.im_ids.size());
     }
     poses = mode_poses[options.mode];
     has_pose = mode_has_pose[options.mode];

@@ -58,6 +58,10 @@ struct TrackJobOptions {
   int threads = 1;
   uint64_t seed = 0;
   TrackerOptions tracker;
+  // Smoothed and Viterbi outputs: after Finish(), each visible frame whose pose is not the causal
+  // (already refined) one is read again and its pose refined against it (tracker.refine options;
+  // the mask the tracker used is kept per frame for this). Off, or refinement off: as decoded.
+  bool refine_offline = true;
   BadFramePolicy on_bad_frame = BadFramePolicy::kSkip;
   // A track with more than this fraction of bad frames fails (InputError, exit 2).
   double max_bad_fraction = 0.25;

@@ -9,5 +9,5 @@ grcpose_module(track_temporal
 grcpose_module(track
   SOURCES candidate.cc observation.cc geocorr_matcher.cc fgh_solver.cc emission.cc
           frame_estimator.cc mask_predictor.cc object_model.cc tracker.cc multi_tracker.cc
-  DEPS grcpose_track_temporal grcpose_features grcpose_render grcpose_solvers grcpose_mesh
+  DEPS grcpose_track_temporal grcpose_refine grcpose_features grcpose_render grcpose_solvers grcpose_mesh
        grcpose_geometry grcpose_core opencv_imgproc)

@@ -9,6 +9,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
+#include "grcpose/mesh/simplify.h"
 #include "grcpose/render/rasterizer.h"
 
 namespace grcpose {
@@ -36,6 +38,25 @@ const ObjectModel& NonNull(const std::shared_ptr<const ObjectModel>& model) {
 
 }  // namespace
 
+const char* RefineOutputName(RefineOutput output) {
+  switch (output) {
+    case RefineOutput::kRefined: return "refined";
+    case RefineOutput::kFused: return "fused";
+  }
+  return "?";
+}
+
+std::string TrackRefineOptions::Validate() const {
+  if (const std::string e = refine.Validate(); !e.empty()) return "refine: " + e;
+  if (!(min_support_radius_rad >= 0 && std::isfinite(min_support_radius_rad))) {
+    return "refine: min_support_radius_rad must be a finite number >= 0";
+  }
+  if (candidates < 0) return "refine: candidates must be >= 0";
+  if (propagated < 0) return "refine: propagated must be >= 0";
+  if (max_mesh_faces < 4) return "refine: max_mesh_faces must be >= 4";
+  return {};
+}
+
 std::string TrackerOptions::Validate() const {
   if (const std::string e = frame.Validate(); !e.empty()) return e;
   if (const std::string e = filter.Validate(); !e.empty()) return e;
@@ -44,6 +65,7 @@ std::string TrackerOptions::Validate() const {
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) return "lost_confidence must be in [0, 1]";
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
+  if (const std::string e = refine.Validate(); !e.empty()) return e;
   return {};
 }
 
@@ -74,6 +96,33 @@ Tracker::Tracker(const TrackerOptions& options, const OnboardedObject& object,
   for (size_t a = 0; a < memory_slots_.size(); ++a) slot_of_point[memory_slots_[a]] = static_cast<int>(a);
   if (options_.use_memory) estimator_.SetMemorySlots(slot_of_point);
   memory_.Initialize(0);
+  if (options_.refine.refine.iterations > 0) {
+    refine_mesh_ = SimplifyForRendering(object.mesh, options_.refine.max_mesh_faces);
+    refine_mesh_closed_ = IsClosedOutwardSurface(refine_mesh_);
+  }
+}
+
+RefineResult Tracker::RefineAgainst(const FrameInput& frame, const cv::Mat& mask, bool mask_usable,
+                                    const Sim3d& start,
+                                    const std::optional<Sim3d>& temporal) const {
+  if (options_.refine.refine.iterations <= 0 || refine_mesh_.faces.empty()) {
+    RefineResult unchanged;
+    unchanged.cam_from_obj = start;
+    unchanged.message = "refinement is off";
+    return unchanged;
+  }
+  RefineInput in;
+  in.camera = frame.camera;
+  if (mask_usable) in.mask = mask;
+  const bool measured = frame.depth_kind == DepthKind::kMeasured && !frame.depth.empty();
+  if (measured) in.depth = frame.depth;
+  if (options_.refine.use_color) in.bgr = frame.bgr;
+  in.mesh = &refine_mesh_;
+  in.cam_from_obj_temporal = temporal;
+  RefineOptions ro = options_.refine.refine;
+  ro.estimate_scale = !options_.frame.metric_scale && measured;
+  ro.closed_surface = refine_mesh_closed_;
+  return RefinePose(in, start, ro);
 }
 
 void Tracker::Reset() {
@@ -207,7 +256,32 @@ StepResult Tracker::Step(const FrameInput& input) {
   const Sim3d motion = edge.Valid() ? result.motion.Motion() : Sim3d::Identity();
 
   // H_prop: previous high-posterior candidates moved by dG (identity when the edge is invalid).
-  const std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
+  std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
+
+  // The mask enters the refinement when it is given or a reliable prediction of a visible object.
+  const bool refine_on = options_.refine.Enabled();
+  const bool mask_usable =
+      refine_on && cv::countNonZero(mask) >= options_.frame.observation.min_mask_pixels &&
+      (result.mask_source == MaskSource::kGiven ||
+       (result.mask_source == MaskSource::kPredicted && result.mask_reliable));
+  const bool can_refine = mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
+  result.refine_mask_usable = mask_usable;
+  // Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.
+  if (can_refine && options_.refine.propagated > 0 && !propagated.empty()) {
+    t0 = Clock::now();
+    const int n = std::min<int>(options_.refine.propagated, static_cast<int>(propagated.size()));
+    std::vector<RefineResult> refined(n);
+    ParallelFor(n, options_.frame.num_threads, [&](int i) {
+      refined[i] = RefineAgainst(frame, mask, mask_usable, propagated[i], std::nullopt);
+    });
+    for (int i = 0; i < n; ++i) {
+      ++result.refine.propagated_refined;
+      if (!refined[i].accepted || !refined[i].cam_from_obj.AllFinite()) continue;
+      ++result.refine.propagated_accepted;
+      propagated[i] = refined[i].cam_from_obj;
+    }
+    result.ms_refine += MsSince(t0);
+  }
 
   // Per-frame estimate with the memory of the previous posterior.
   t0 = Clock::now();
@@ -243,12 +317,87 @@ StepResult Tracker::Step(const FrameInput& input) {
   }
   result.num_candidates = static_cast<int>(candidates.size());
 
+  // Stage 2: the rows of highest emission are refined before the filter.
+  if (can_refine && estimate.visible && options_.refine.candidates > 0 && !confidences.empty()) {
+    t0 = Clock::now();
+    const std::vector<int> rows = TopIndices(confidences, options_.refine.candidates);
+    std::vector<RefineResult> refined(rows.size());
+    ParallelFor(static_cast<int>(rows.size()), options_.frame.num_threads, [&](int i) {
+      refined[i] = RefineAgainst(frame, mask, mask_usable, candidates[rows[i]].cam_from_obj,
+                                 std::nullopt);
+    });
+    for (size_t i = 0; i < rows.size(); ++i) {
+      ++result.refine.candidates_refined;
+      if (!refined[i].accepted || !refined[i].cam_from_obj.AllFinite()) continue;
+      ++result.refine.candidates_accepted;
+      candidates[rows[i]].cam_from_obj = refined[i].cam_from_obj;
+      candidates[rows[i]].world_from_obj = frame.cam_from_world.Inverse() * refined[i].cam_from_obj;
+    }
+    result.ms_refine += MsSince(t0);
+  }
+
   // Temporal Bayesian filter (eq. 7 / A4).
   t0 = Clock::now();
   const double diameter = estimate.metric_diameter_m > 0 ? estimate.metric_diameter_m : diameter_prev;
   FrameSlice slice = MakeFrameSlice(candidates, edge, observability, diameter);
   std::vector<double> log_q = filter_.Step(slice);
   result.ms_filter = MsSince(t0);
+
+  // Stage 1: the causal MAP refined against this frame, then released as the refined pose or
+  // fused inside the trust region (eqs. 8 / A6); with feed_back it replaces the MAP row of
+  // H_prop and of the stored bank.
+  if (!log_q.empty()) result.unrefined_cam_from_obj = candidates[MapIndex(log_q)].cam_from_obj;
+  if (can_refine && estimate.visible && options_.refine.map && !log_q.empty()) {
+    t0 = Clock::now();
+    const int map = MapIndex(log_q);
+    const Sim3d parent = candidates[map].cam_from_obj;
+    std::optional<Sim3d> temporal;
+    if (edge.Valid() && last_pose_ && previous_.valid) {
+      temporal = frame.cam_from_world * (motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+    }
+    const RefineResult r = RefineAgainst(frame, mask, mask_usable, parent, temporal);
+    RefineDiagnostics& d = result.refine;
+    d.ran = true;
+    d.loss_before = r.loss_before;
+    d.loss_after = r.loss_after;
+    d.iterations = r.iterations;
+    d.renders = r.renders;
+    d.accepted = r.accepted && r.cam_from_obj.AllFinite();
+    d.message = r.message;
+    // Trust region: eta_t over the posterior's candidates, iota_t from its mass and entropy.
+    std::vector<Mat3> rotations;
+    std::vector<double> weights;
+    for (size_t h = 0; h < candidates.size(); ++h) {
+      rotations.push_back(candidates[h].cam_from_obj.rotation);
+      weights.push_back(std::exp(log_q[h]));
+    }
+    d.support_radius_rad = SupportRadius(rotations, weights, parent.rotation);
+    const double log_k = std::log(static_cast<double>(candidates.size()));
+    const double entropy = std::log(std::max(1.0, EffectiveSupport(log_q)));
+    d.fusion_confidence = FusionConfidence(std::exp(log_q[map]), log_k > 0 ? entropy / log_k : 0.0);
+    FusionOptions fusion;
+    fusion.confidence = d.fusion_confidence;
+    fusion.min_support_radius_rad = options_.refine.min_support_radius_rad;
+    Sim3d released = parent;
+    if (d.accepted) {
+      d.fusion_weight = RotationFusionWeight(parent.rotation, r.cam_from_obj.rotation,
+                                             d.support_radius_rad, fusion);
+      released = options_.refine.output == RefineOutput::kFused
+                     ? FuseRotationTrustRegion(parent, r.cam_from_obj, d.support_radius_rad, fusion)
+                     : r.cam_from_obj;
+    }
+    if (!released.AllFinite()) released = parent;
+    d.rotation_change_rad = RotationDistance(released, parent);
+    d.translation_change_m = TranslationDistance(released, parent);
+    d.scale_change = parent.scale > 0 ? released.scale / parent.scale : 1.0;
+    if (options_.refine.feed_back) {
+      candidates[map].cam_from_obj = released;
+      candidates[map].world_from_obj = frame.cam_from_world.Inverse() * released;
+      slice.world_from_obj[map] = candidates[map].world_from_obj;
+    }
+    result.cam_from_obj = released;
+    result.ms_refine += MsSince(t0);
+  }
 
   // Posterior-gated surface memory (eq. 5).
   t0 = Clock::now();
@@ -284,7 +433,7 @@ StepResult Tracker::Step(const FrameInput& input) {
   if (!log_q.empty()) {
     const int map = MapIndex(log_q);
     result.has_pose = true;
-    result.cam_from_obj = candidates[map].cam_from_obj;
+    if (!result.refine.ran) result.cam_from_obj = candidates[map].cam_from_obj;
     result.posterior_mass = std::exp(log_q[map]);
     result.effective_support = EffectiveSupport(log_q);
     // Confidence: the MAP row's absolute agreement, tempered by how concentrated the posterior is.

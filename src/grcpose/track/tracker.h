@@ -6,6 +6,8 @@
 #include <vector>
 
 #include "grcpose/features/descriptor.h"
+#include "grcpose/refine/fusion.h"
+#include "grcpose/refine/refine.h"
 #include "grcpose/track/frame_estimator.h"
 #include "grcpose/track/mask_predictor.h"
 #include "grcpose/track/object_model.h"
@@ -14,6 +16,57 @@
 #include "grcpose/track/temporal_filter.h"
 
 namespace grcpose {
+
+// What the refined causal output is (issue 14, paper eqs. 8 / A6).
+enum class RefineOutput {
+  kRefined,  // the refined pose itself (rotation, translation and scale)
+  kFused,    // paper: the parent's translation and scale, rotation fused inside the trust region
+};
+const char* RefineOutputName(RefineOutput output);
+
+// Dense measurement refinement inside tracking (refine/, paper Algorithm 1 lines 16-18). Every
+// stage refines against the current frame: its mask (given, or a reliable prediction), measured
+// depth only (proxy depth is not measured depth) and colour when the mesh has appearance; the
+// scale is free for a generated mesh with measured depth, fixed otherwise. refine.iterations = 0
+// turns every stage off and reproduces the unrefined tracker exactly.
+struct TrackRefineOptions {
+  RefineOptions refine;  // iterations, weights, thresholds (estimate_scale / closed_surface are set per lane)
+  // Stage 1: refine the causal MAP of every visible frame (l_temp from the previous output moved
+  // by the motion edge when it is valid), then release `output`.
+  bool map = true;
+  RefineOutput output = RefineOutput::kRefined;
+  double min_support_radius_rad = 0.0;  // fusion: below this eta_t the parent is kept
+  // The released pose replaces the MAP row in H_prop of the next frame and in the stored bank
+  // (so smoothing / Viterbi see it where they choose that row).
+  bool feed_back = true;
+  // Stage 2: the `candidates` rows of highest emission are refined before the filter, so the
+  // posterior chooses among refined poses (0 = off).
+  int candidates = 0;
+  // Stage 3: the `propagated` leading H_prop candidates are refined against the new frame before
+  // they enter the pool (each hypothesis follows the image by its own refinement; 0 = off).
+  int propagated = 0;
+  bool use_color = true;
+  // The refinement mesh: the object mesh clustered to at most this many faces.
+  int max_mesh_faces = 20000;
+  bool Enabled() const { return refine.iterations > 0 && (map || candidates > 0 || propagated > 0); }
+  std::string Validate() const;
+};
+
+// Per-frame record of the refinement stages.
+struct RefineDiagnostics {
+  bool ran = false;              // the MAP was refined this frame
+  double loss_before = 0, loss_after = 0;  // l_meas at the MAP and at the refined pose
+  int iterations = 0, renders = 0;
+  bool accepted = false;
+  std::string message;           // why the start was returned, when it was
+  double support_radius_rad = 0;  // eta_t
+  double fusion_confidence = 0;   // iota_t
+  double fusion_weight = 0;       // omega_t (RotationFusionWeight)
+  double rotation_change_rad = 0, translation_change_m = 0;  // released vs unrefined MAP
+  double scale_change = 1;        // released scale / MAP scale
+  int candidates_refined = 0, candidates_accepted = 0;
+  int propagated_refined = 0, propagated_accepted = 0;
+};
 
 // Sequence-level GRC-Pose (paper §3.3 "Temporal Bayesian filtering", eq. 5 memory, eq. 7 / A4 filter):
 // per frame, relative motion dG_{t-1->t}, H_prop from the previous posterior, the per-frame
@@ -33,6 +86,7 @@ struct TrackerOptions {
   // posterior (MaskPredictor); false treats it as "object not visible".
   bool predict_missing_masks = true;
   MaskPredictorOptions mask;
+  TrackRefineOptions refine;
   std::string Validate() const;
 };
 
@@ -52,12 +106,15 @@ struct StepResult {
   bool mask_reliable = true;        // false for a searched or unsupported predicted mask
   double mask_support = 1;          // MaskPrediction::support (1 for given masks)
   cv::Mat mask;                     // the mask used (CV_8U 0/255); not kept in Finish()'s causal
+  bool refine_mask_usable = false;  // the refinement used `mask` (given, or a reliable prediction)
   int num_candidates = 0;
   FrameDiagnostics diagnostics;
   RelativeMotionReport motion;
+  RefineDiagnostics refine;
+  Sim3d unrefined_cam_from_obj;     // the MAP row before refinement (= cam_from_obj without it)
   double seconds = 0;
   double ms_descriptors = 0, ms_motion = 0, ms_frame = 0, ms_filter = 0, ms_memory = 0,
-         ms_mask = 0;
+         ms_mask = 0, ms_refine = 0;
 };
 
 struct SequenceResult {
@@ -89,6 +146,15 @@ class Tracker {
   SequenceResult Finish() const;
   // Explicit reset: forget the posterior, memory and previous frame (e.g. a cut in the video).
   void Reset();
+  // RefinePose of `start` against `frame` with this tracker's refinement options and mesh (the
+  // lane's rules: frame.mask only when `mask_usable`, depth only when measured, free scale only
+  // for a generated mesh with measured depth), no l_temp. Used by Step() and, since Finish()
+  // keeps no images, by callers that re-read a frame to refine a smoothed or Viterbi pose.
+  // Returns the start (accepted = false) when refinement is off.
+  RefineResult RefineAgainst(const FrameInput& frame, bool mask_usable, const Sim3d& start) const {
+    return RefineAgainst(frame, frame.mask, mask_usable, start, std::nullopt);
+  }
+  const TrackerOptions& options() const { return options_; }
 
  private:
   struct Previous {
@@ -112,6 +178,9 @@ class Tracker {
   cv::Mat MotionRegion(const FrameInput& frame) const;
   // The silhouette of the last MAP pose moved by `motion`, checked against the image.
   MaskPrediction PredictMask(const FrameInput& frame, const RelativeMotionReport& motion) const;
+  // RefinePose of `start` against this frame (mask only when `mask_usable`).
+  RefineResult RefineAgainst(const FrameInput& frame, const cv::Mat& mask, bool mask_usable,
+                             const Sim3d& start, const std::optional<Sim3d>& temporal) const;
 
   std::shared_ptr<const ObjectModel> model_;  // null with the lower-level constructor
   TrackerOptions options_;
@@ -124,6 +193,8 @@ class Tracker {
   std::vector<int> memory_slots_;
   Previous previous_;
   MaskPredictor mask_predictor_;
+  Mesh refine_mesh_;  // SimplifyForRendering(object.mesh, refine.max_mesh_faces), when refining
+  bool refine_mesh_closed_ = false;
   bool last_mask_supported_ = true;  // the last frame was visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
