@@ -33,6 +33,29 @@ grep -qi nan "$W/r.csv" && fail "NaN in the results CSV"
   || fail "eval failed"
 grep -q '"ar"' "$W/e.json" || fail "eval JSON has no AR"
 
+# Refinement (issue 14): every mode written, per-frame refine diagnostics finite; 0 iterations
+# turns it off.
+"$G" track --dataset "$D" --scene 0 --out "$W/rf.csv" --all-modes --refine-iters 20 \
+  --refine-candidates 2 --diagnostics "$W/rf.json" > /dev/null 2>&1 || fail "track with refinement failed"
+for m in causal smooth viterbi; do
+  [ "$(wc -l < "$W/rf_$m.csv")" -eq 5 ] || fail "refined $m results should have 4 rows"
+  grep -qi nan "$W/rf_$m.csv" && fail "NaN in the refined $m CSV"
+done
+python3 - "$W/rf.json" <<'PY' || fail "refine diagnostics are wrong"
+import json, math, sys
+frames = json.load(open(sys.argv[1]))[0]["frames"]
+ran = [f["refine"] for f in frames if f["refine"]["ran"]]
+assert ran, "refinement never ran"
+for r in ran:
+    assert math.isfinite(r["loss_before"]) and math.isfinite(r["loss_after"]), r
+    assert not r["accepted"] or r["loss_after"] <= r["loss_before"], r
+    assert 0 <= r["fusion_weight"] <= 1 and r["candidates_refined"] == 2, r
+PY
+"$G" track --dataset "$D" --scene 0 --out "$W/r0.csv" --refine-iters 0 --diagnostics "$W/r0.json" \
+  > /dev/null 2>&1 || fail "track --refine-iters 0 failed"
+python3 -c "import json,sys; sys.exit(any(f['refine']['ran'] for f in json.load(open(sys.argv[1]))[0]['frames']))" \
+  "$W/r0.json" || fail "--refine-iters 0 still refined"
+
 # Ground truth as results scores AR = 1 (the evaluator and the writers agree end to end).
 python3 - "$D" "$W/gt.csv" <<'PY' || fail "could not write the GT CSV"
 import json, sys
@@ -68,6 +91,8 @@ grep -q "count as 'object not visible'" "$W/m2.err" || fail "no warning for --ma
 expect_error "not_there" "$W/x.csv" -- track --dataset "$W/not_there" --scene 0 --out "$W/x.csv"
 expect_error "not_there.ply" "$W/x.csv" -- track --dataset "$D" --scene 0 --mesh "$W/not_there.ply" --out "$W/x.csv"
 expect_error "object-diameter" "$W/x.csv" -- track --dataset "$D" --scene 0 --depth none --object-diameter -1 --out "$W/x.csv"
+expect_error "refine" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-iters -1 --out "$W/x.csv"
+expect_error "refine" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-candidates -2 --out "$W/x.csv"
 expect_error "lifted_edge_jump_factor" "$W/x.csv" -- track --dataset "$D" --scene 0 --jump-lifted-factor 0.5 --out "$W/x.csv"
 printf 'scene_id,im_id,obj_id,score,R,t,time\n0,0,1,1,1 0 0 0 1 0 0 0,0 0 500,0.1\n' > "$W/bad.csv"
 expect_error "line 2" "$W/bad.json" -- eval --dataset "$D" --results "$W/bad.csv" --json "$W/bad.json"
