@@ -322,6 +322,9 @@ TEST(TrackerOptionsTest, RefineOptionsAreValidated) {
   options = TrackerOptions{};
   options.refine.min_support_radius_rad = std::nan("");
   EXPECT_FALSE(options.Validate().empty());
+  options = TrackerOptions{};
+  options.refine.min_visible_ratio = 1.5;
+  EXPECT_FALSE(options.Validate().empty());
 }
 
 TEST(TrackerInput, MalformedFrameIsInputError) {

@@ -85,6 +85,10 @@ void AddTrackCommand(CLI::App& app) {
   cmd->add_flag("--no-refine-offline", [options](int64_t) { options->refine_offline = false; },
                 "Smoothed / Viterbi outputs as decoded (default: frames whose pose differs from the "
                 "causal one are read again and the pose refined)");
+  cmd->add_option("--refine-min-visible-ratio", options->tracker.refine.min_visible_ratio,
+                  "The mask enters a row's refinement only when mask pixels / its rendered "
+                  "silhouette is at least this (occlusion; 0 = always)")
+      ->capture_default_str();
   cmd->add_flag("--no-refine-color", [options](int64_t) { options->tracker.refine.use_color = false; },
                 "Refinement without the colour term");
   auto masks_mode = std::make_shared<std::string>("auto");

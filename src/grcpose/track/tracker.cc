@@ -54,6 +54,9 @@ std::string TrackRefineOptions::Validate() const {
   if (candidates < 0) return "refine: candidates must be >= 0";
   if (propagated < 0) return "refine: propagated must be >= 0";
   if (max_mesh_faces < 4) return "refine: max_mesh_faces must be >= 4";
+  if (!(min_visible_ratio >= 0 && min_visible_ratio <= 1)) {
+    return "refine: min_visible_ratio must be in [0, 1]";
+  }
   return {};
 }
 
@@ -317,14 +320,19 @@ StepResult Tracker::Step(const FrameInput& input) {
   }
   result.num_candidates = static_cast<int>(candidates.size());
 
+  // A row's silhouette term needs a mask that is not much smaller than its silhouette.
+  auto row_mask_usable = [&](int row) {
+    return row < 0 || row >= static_cast<int>(estimate.residuals.size()) ||
+           estimate.residuals[row].visible_ratio >= options_.refine.min_visible_ratio;
+  };
   // Stage 2: the rows of highest emission are refined before the filter.
   if (can_refine && estimate.visible && options_.refine.candidates > 0 && !confidences.empty()) {
     t0 = Clock::now();
     const std::vector<int> rows = TopIndices(confidences, options_.refine.candidates);
     std::vector<RefineResult> refined(rows.size());
     ParallelFor(static_cast<int>(rows.size()), options_.frame.num_threads, [&](int i) {
-      refined[i] = RefineAgainst(frame, mask, mask_usable, candidates[rows[i]].cam_from_obj,
-                                 std::nullopt);
+      refined[i] = RefineAgainst(frame, mask, mask_usable && row_mask_usable(rows[i]),
+                                 candidates[rows[i]].cam_from_obj, std::nullopt);
     });
     for (size_t i = 0; i < rows.size(); ++i) {
       ++result.refine.candidates_refined;
@@ -355,7 +363,15 @@ StepResult Tracker::Step(const FrameInput& input) {
     if (edge.Valid() && last_pose_ && previous_.valid) {
       temporal = frame.cam_from_world * (motion * (previous_.cam_from_world.Inverse() * *last_pose_));
     }
-    const RefineResult r = RefineAgainst(frame, mask, mask_usable, parent, temporal);
+    const bool map_mask_usable = mask_usable && row_mask_usable(map);
+    result.refine_mask_usable = map_mask_usable;
+    RefineResult r;
+    if (map_mask_usable || frame.depth_kind == DepthKind::kMeasured) {
+      r = RefineAgainst(frame, mask, map_mask_usable, parent, temporal);
+    } else {
+      r.cam_from_obj = parent;
+      r.message = "no usable mask (min_visible_ratio) and no measured depth";
+    }
     RefineDiagnostics& d = result.refine;
     d.ran = true;
     d.loss_before = r.loss_before;

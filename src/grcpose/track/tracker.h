@@ -46,6 +46,11 @@ struct TrackRefineOptions {
   // they enter the pool (each hypothesis follows the image by its own refinement; 0 = off).
   int propagated = 0;
   bool use_color = true;
+  // A visible mask is a subset of the silhouette: under occlusion its boundary pulls the
+  // silhouette inwards (in RGB only, nothing else holds the depth). The mask enters the
+  // refinement of a row only when that row's visible_ratio (mask pixels / rendered silhouette,
+  // CandidateResiduals) is at least this (0 = always).
+  double min_visible_ratio = 0.0;
   // The refinement mesh: the object mesh clustered to at most this many faces.
   int max_mesh_faces = 20000;
   bool Enabled() const { return refine.iterations > 0 && (map || candidates > 0 || propagated > 0); }
