@@ -200,7 +200,7 @@ class Tracker {
   MaskPredictor mask_predictor_;
   Mesh refine_mesh_;  // SimplifyForRendering(object.mesh, refine.max_mesh_faces), when refining
   bool refine_mesh_closed_ = false;
-  bool last_mask_supported_ = true;  // the last frame was visible with a reliable mask
+  int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
   std::vector<double> prev_log_q_;
