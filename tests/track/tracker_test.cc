@@ -247,7 +247,7 @@ TEST_P(TrackerTest, RefinementTracksAtLeastAsWellAsWithout) {
   };
   std::vector<StepResult> off, on;
   run(0, &off);
-  run(10, &on);
+  run(TrackRefineOptions{}.refine.iterations, &on);
   const Sim3d obj_from_mesh = object_.obj_from_mesh;
   double rot_off = 0, rot_on = 0, trans_off = 0, trans_on = 0;
   for (int t = 0; t < 10; ++t) {

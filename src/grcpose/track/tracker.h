@@ -30,7 +30,13 @@ const char* RefineOutputName(RefineOutput output);
 // scale is free for a generated mesh with measured depth, fixed otherwise. refine.iterations = 0
 // turns every stage off and reproduces the unrefined tracker exactly.
 struct TrackRefineOptions {
-  RefineOptions refine;  // iterations, weights, thresholds (estimate_scale / closed_surface are set per lane)
+  // Iterations, weights, thresholds (estimate_scale / closed_surface are set per lane). 20
+  // iterations: on synth hard seed 11 better than 10 in every lane, causal and smoothed (issue 14).
+  RefineOptions refine = [] {
+    RefineOptions r;
+    r.iterations = 20;
+    return r;
+  }();
   // Stage 1: refine the causal MAP of every visible frame (l_temp from the previous output moved
   // by the motion edge when it is valid), then release `output`.
   bool map = true;
