@@ -307,6 +307,24 @@ TEST_P(TrackerTest, ZeroRefineIterationsReproduceTheUnrefinedTracker) {
   }
 }
 
+// Proxy depth: no refinement unless with_proxy_depth (the lane default, by measurement).
+TEST_F(TrackerTest, ProxyDepthFramesAreRefinedOnlyWhenAskedTo) {
+  const PinholeCamera camera = testing::TestCamera();
+  for (const bool with_proxy : {false, true}) {
+    TrackerOptions options;
+    options.frame.top_k = 24;
+    options.frame.metric_scale = false;
+    options.refine.with_proxy_depth = with_proxy;
+    Tracker tracker(options, object_, bank_, extractor_);
+    for (int t = 0; t < 3; ++t) {
+      const StepResult s =
+          tracker.Step(testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, DepthKind::kProxy));
+      EXPECT_EQ(s.refine.ran, with_proxy) << "frame " << t;
+      EXPECT_TRUE(s.cam_from_obj.AllFinite());
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Lanes, TrackerTest,
                          ::testing::Values(DepthKind::kMeasured, DepthKind::kNone),
                          [](const auto& info) { return std::string(DepthKindName(info.param)); });

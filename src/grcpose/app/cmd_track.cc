@@ -89,6 +89,9 @@ void AddTrackCommand(CLI::App& app) {
                   "The mask enters a row's refinement only when mask pixels / its rendered "
                   "silhouette is at least this (occlusion; 0 = always)")
       ->capture_default_str();
+  cmd->add_flag("--refine-proxy", options->tracker.refine.with_proxy_depth,
+                "Also refine with --depth proxy (silhouette and colour only; off by default: it "
+                "lowered ADD-S there)");
   cmd->add_flag("--no-refine-color", [options](int64_t) { options->tracker.refine.use_color = false; },
                 "Refinement without the colour term");
   auto masks_mode = std::make_shared<std::string>("auto");

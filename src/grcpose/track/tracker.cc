@@ -108,10 +108,11 @@ Tracker::Tracker(const TrackerOptions& options, const OnboardedObject& object,
 RefineResult Tracker::RefineAgainst(const FrameInput& frame, const cv::Mat& mask, bool mask_usable,
                                     const Sim3d& start,
                                     const std::optional<Sim3d>& temporal) const {
-  if (options_.refine.refine.iterations <= 0 || refine_mesh_.faces.empty()) {
+  if (options_.refine.refine.iterations <= 0 || refine_mesh_.faces.empty() ||
+      (frame.depth_kind == DepthKind::kProxy && !options_.refine.with_proxy_depth)) {
     RefineResult unchanged;
     unchanged.cam_from_obj = start;
-    unchanged.message = "refinement is off";
+    unchanged.message = "refinement is off (for this lane)";
     return unchanged;
   }
   RefineInput in;
@@ -270,7 +271,8 @@ StepResult Tracker::Step(const FrameInput& input) {
   std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
 
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
-  const bool refine_on = options_.refine.Enabled();
+  const bool refine_on = options_.refine.Enabled() &&
+                         (frame.depth_kind != DepthKind::kProxy || options_.refine.with_proxy_depth);
   const bool mask_usable =
       refine_on && cv::countNonZero(mask) >= options_.frame.observation.min_mask_pixels &&
       (result.mask_source == MaskSource::kGiven ||

@@ -52,6 +52,11 @@ struct TrackRefineOptions {
   // they enter the pool (each hypothesis follows the image by its own refinement; 0 = off).
   int propagated = 0;
   bool use_color = true;
+  // Frames with proxy depth (DepthKind::kProxy) are refined only when this is set: there the
+  // refinement has the silhouette and colour alone with the scale fixed at the proxy-derived
+  // estimate, and on synth hard seed 11 (generated mesh + proxy depth) it lowered ADD-S AUC
+  // 67.2 -> 61.5 and smoothed AR 20.0 -> 19.1 (causal AR 19.3 -> 19.7).
+  bool with_proxy_depth = false;
   // A visible mask is a subset of the silhouette: under occlusion its boundary pulls the
   // silhouette inwards (in RGB only, nothing else holds the depth). The mask enters the
   // refinement of a row only when that row's visible_ratio (mask pixels / rendered silhouette,
