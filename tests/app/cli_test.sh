@@ -87,6 +87,17 @@ ls "$W" | grep -q partial && fail "--masks-out left a staging folder behind"
   > /dev/null 2> "$W/m2.err" || fail "track --masks-mode every failed"
 grep -q "count as 'object not visible'" "$W/m2.err" || fail "no warning for --masks-mode every"
 
+# --model-cache: the second run loads the object model and tracks the same poses.
+"$G" track --dataset "$D" --scene 0 --model-cache "$W/models" --out "$W/c1.csv" > /dev/null 2>&1 \
+  || fail "track with --model-cache failed"
+[ "$(ls "$W/models" | grep -c '\.grcpose-model$')" -eq 1 ] || fail "expected one model cache file"
+"$G" track --dataset "$D" --scene 0 --model-cache "$W/models" --out "$W/c2.csv" > /dev/null 2>&1 \
+  || fail "second track with --model-cache failed"
+diff <(cut -d, -f1-6 "$W/c1.csv") <(cut -d, -f1-6 "$W/c2.csv") > /dev/null \
+  || fail "poses differ when the model comes from the cache"
+diff <(cut -d, -f1-6 "$W/c1.csv") <(cut -d, -f1-6 "$W/r.csv") > /dev/null \
+  || fail "poses with --model-cache differ from those without"
+
 # Bad inputs.
 expect_error "not_there" "$W/x.csv" -- track --dataset "$W/not_there" --scene 0 --out "$W/x.csv"
 expect_error "not_there.ply" "$W/x.csv" -- track --dataset "$D" --scene 0 --mesh "$W/not_there.ply" --out "$W/x.csv"

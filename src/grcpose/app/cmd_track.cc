@@ -101,6 +101,9 @@ void AddTrackCommand(CLI::App& app) {
                   "means 'object not visible'")
       ->check(CLI::IsMember({"auto", "first", "every"}))
       ->default_val("auto");
+  cmd->add_option("--model-cache", options->model_cache_dir,
+                  "Folder of object-model caches: the onboarded mesh and its template bank are "
+                  "loaded from it on later runs (checked against the mesh bytes and options)");
   cmd->add_option("--masks-out", options->masks_out,
                   "Write the masks the tracker used (given or predicted), 0/255 PNG per frame");
   auto on_bad_frame = std::make_shared<std::string>("skip");

@@ -16,6 +16,7 @@
 #include "grcpose/app/cli_common.h"
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/core/rng.h"
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/template_bank.h"
 #include "grcpose/io/image_io.h"
@@ -411,6 +412,13 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   }
   model_options.descriptor_threads = options.tracker.frame.num_threads;
   model_options.seed = options.seed;
+  if (options.model_cache_dir) {
+    // Named by the mesh and a hash of its absolute path; the key inside checks bytes and options.
+    const fs::path mesh = fs::absolute(src.mesh_path);
+    model_options.cache_path =
+        *options.model_cache_dir / fmt::format("{}-{:016x}.grcpose-model", mesh.stem().string(),
+                                               HashPurpose(mesh.string()));
+  }
   const std::shared_ptr<const ObjectModel> model = ObjectModel::FromMesh(src.mesh_path, model_options);
   const OnboardedObject& object = model->object();
   const DescriptorExtractor* extractor = &model->extractor();
@@ -610,7 +618,8 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (!out_dir.empty() && !fs::is_directory(out_dir)) {
     throw InputError(options.out, "output folder does not exist");
   }
-  for (const auto& dir : {options.poses_dir, options.overlay_dir, options.masks_out}) {
+  for (const auto& dir : {options.poses_dir, options.overlay_dir, options.masks_out,
+                          options.model_cache_dir}) {
     if (dir && fs::exists(*dir) && !fs::is_directory(*dir)) {
       throw InputError(*dir, "exists and is not a folder");
     }
@@ -647,6 +656,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     fs::remove_all(*masks_staging);
     fs::create_directories(*masks_staging);
   }
+  if (options.model_cache_dir) fs::create_directories(*options.model_cache_dir);
 
   // Threads go to whole tracks first; what is left works inside each frame (over candidates).
   const int track_threads = std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));

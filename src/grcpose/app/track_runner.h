@@ -55,6 +55,9 @@ struct TrackJobOptions {
   MasksMode masks_mode = MasksMode::kAuto;
   // The masks the tracker used (given or predicted), {scene}_{obj}_{im}.png, 0/255.
   std::optional<std::filesystem::path> masks_out;
+  // Object-model caches (ObjectModelOptions::cache_path), one file per mesh in this folder: a
+  // second run loads the onboarded object and template bank instead of building them.
+  std::optional<std::filesystem::path> model_cache_dir;
   int threads = 1;
   uint64_t seed = 0;
   TrackerOptions tracker;

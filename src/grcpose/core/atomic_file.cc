@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <atomic>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -12,10 +13,13 @@ namespace grcpose {
 namespace {
 
 std::filesystem::path TemporaryFor(const std::filesystem::path& path) {
-  // Keep the extension last so that extension-sniffing writers (cv::imwrite) still work.
+  // Keep the extension last so that extension-sniffing writers (cv::imwrite) still work. The
+  // counter keeps two threads of one process that write the same file (e.g. one object model
+  // cache shared by two tracks) off each other's temporary.
+  static std::atomic<uint64_t> counter{0};
   std::filesystem::path tmp = path;
-  tmp.replace_filename(path.stem().string() + ".tmp-" + std::to_string(::getpid()) +
-                       path.extension().string());
+  tmp.replace_filename(path.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                       std::to_string(counter++) + path.extension().string());
   return tmp;
 }
 
