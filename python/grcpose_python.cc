@@ -31,7 +31,8 @@ using F64Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 template <typename T>
 py::array_t<T, py::array::c_style> Checked(const py::object& value, const std::string& argument,
                                            const char* dtype) {
-  if (!py::isinstance<py::array>(value)) Fail(argument, std::string("expected a numpy array of ") + dtype);
+  if (!py::isinstance<py::array>(value))
+    Fail(argument, std::string("expected a numpy array of ") + dtype);
   const py::array array = value.cast<py::array>();
   if (!array.dtype().is(py::dtype::of<T>())) {
     Fail(argument, std::string("dtype must be ") + dtype + ", got " +
@@ -97,7 +98,8 @@ PinholeCamera CameraFrom(const py::object& value, cv::Size size) {
 
 Sim3d PoseFrom(const py::object& value, const std::string& argument) {
   const F64Array a = F64Array::ensure(value);
-  if (!a || a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4) Fail(argument, "must be a 4x4 array");
+  if (!a || a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4)
+    Fail(argument, "must be a 4x4 array");
   Mat4 m;
   for (int r = 0; r < 4; ++r) {
     for (int c = 0; c < 4; ++c) m(r, c) = a.at(r, c);
@@ -123,9 +125,9 @@ DepthKind DepthKindFrom(const std::string& name) {
 }
 
 // One frame's arguments, checked, as the C++ FrameInput.
-FrameInput MakeFrame(int index, const py::object& rgb, const py::object& depth, const py::object& mask,
-                     const py::object& K, const py::object& cam_from_world, bool bgr,
-                     DepthKind depth_kind) {
+FrameInput MakeFrame(int index, const py::object& rgb, const py::object& depth,
+                     const py::object& mask, const py::object& K, const py::object& cam_from_world,
+                     bool bgr, DepthKind depth_kind) {
   FrameInput frame;
   frame.frame_index = index;
   frame.bgr = ColourFrom(rgb, bgr);
@@ -163,7 +165,8 @@ class PyTracker {
 
   PyStepResult Step(const py::object& rgb, const py::object& depth, const py::object& mask,
                     const py::object& K, const py::object& cam_from_world, bool bgr) {
-    const FrameInput frame = MakeFrame(next_index_, rgb, depth, mask, K, cam_from_world, bgr, depth_kind_);
+    const FrameInput frame =
+        MakeFrame(next_index_, rgb, depth, mask, K, cam_from_world, bgr, depth_kind_);
     StepResult r;
     {
       py::gil_scoped_release release;
@@ -238,7 +241,8 @@ class PyFoundationPoseFacade {
   py::array_t<double> Register(const py::object& K, const py::object& rgb, const py::object& depth,
                                const py::object& ob_mask, int iteration) {
     if (iteration < 0) Fail("iteration", "must be >= 0");
-    tracker_ = std::make_unique<PyTracker>(model_, depth.is_none() ? "none" : depth_, 0, threads_, true);
+    tracker_ =
+        std::make_unique<PyTracker>(model_, depth.is_none() ? "none" : depth_, 0, threads_, true);
     if (ob_mask.is_none()) Fail("ob_mask", "register() needs the first frame's object mask");
     return tracker_->Step(rgb, depth, ob_mask, K, py::none(), false).cam_from_obj;
   }
@@ -368,16 +372,24 @@ PYBIND11_MODULE(grcpose, m) {
       .def("track_one", &PyFoundationPoseFacade::TrackOne, py::arg("rgb"), py::arg("depth"),
            py::arg("K"), py::arg("iteration") = 2, "Next frame, no mask; returns the 4x4 pose");
 
-  m.def("read_rgb", [](const std::filesystem::path& p) {
-    cv::Mat rgb;
-    cv::cvtColor(ReadColorImage(p), rgb, cv::COLOR_BGR2RGB);
-    return ImageToNumpy(rgb);
-  }, py::arg("path"), "A colour image as (H, W, 3) uint8 RGB");
-  m.def("read_depth", [](const std::filesystem::path& p, double depth_scale_mm) {
-    return ImageToNumpy(ReadDepthImage(p, depth_scale_mm));
-  }, py::arg("path"), py::arg("depth_scale_mm") = 1.0, "A 16-bit depth PNG as float32 metres");
-  m.def("read_mask", [](const std::filesystem::path& p) { return ImageToNumpy(ReadMaskImage(p)); },
-        py::arg("path"), "A mask PNG as uint8 0/255");
-  m.def("read_matrix", [](const std::filesystem::path& p) { return ToNumpy(ReadMatrix4Txt(p)); },
-        py::arg("path"), "A 4x4 text matrix (cam_K.txt is read with numpy.loadtxt)");
+  m.def(
+      "read_rgb",
+      [](const std::filesystem::path& p) {
+        cv::Mat rgb;
+        cv::cvtColor(ReadColorImage(p), rgb, cv::COLOR_BGR2RGB);
+        return ImageToNumpy(rgb);
+      },
+      py::arg("path"), "A colour image as (H, W, 3) uint8 RGB");
+  m.def(
+      "read_depth",
+      [](const std::filesystem::path& p, double depth_scale_mm) {
+        return ImageToNumpy(ReadDepthImage(p, depth_scale_mm));
+      },
+      py::arg("path"), py::arg("depth_scale_mm") = 1.0, "A 16-bit depth PNG as float32 metres");
+  m.def(
+      "read_mask", [](const std::filesystem::path& p) { return ImageToNumpy(ReadMaskImage(p)); },
+      py::arg("path"), "A mask PNG as uint8 0/255");
+  m.def(
+      "read_matrix", [](const std::filesystem::path& p) { return ToNumpy(ReadMatrix4Txt(p)); },
+      py::arg("path"), "A 4x4 text matrix (cam_K.txt is read with numpy.loadtxt)");
 }

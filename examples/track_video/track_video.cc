@@ -22,8 +22,8 @@ int main(int argc, char** argv) {
     const auto model = grcpose::ObjectModel::FromMesh(argv[2], model_options);
     grcpose::TrackerOptions base;
     base.frame.top_k = model->metric() ? 128 : 64;  // the paper's K
-    grcpose::Tracker tracker(model,
-                             grcpose::DeriveTrackerOptions(*model, grcpose::DepthKind::kMeasured, base));
+    grcpose::Tracker tracker(
+        model, grcpose::DeriveTrackerOptions(*model, grcpose::DepthKind::kMeasured, base));
     for (size_t k = 0; k < seq.frame_ids.size(); ++k) {
       grcpose::FrameInput frame;
       frame.frame_index = static_cast<int>(k);

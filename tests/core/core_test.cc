@@ -5,13 +5,12 @@
 #include <malloc.h>
 #endif
 
-#include "grcpose/core/allocator.h"
-
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
 
+#include "grcpose/core/allocator.h"
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
 #include "grcpose/core/parallel.h"

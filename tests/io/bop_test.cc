@@ -138,10 +138,11 @@ class SceneCameraMalformed : public ::testing::Test {
 constexpr std::string_view kGoodK = "[500, 0, 320, 0, 500, 240, 0, 0, 1]";
 
 TEST_F(SceneCameraMalformed, InvalidFramesAreRecordedWhenAsked) {
-  WriteRaw(path_, std::string(R"({"0": {"cam_K": )") + std::string(kGoodK) +
-                      R"(, "depth_scale": 1.0}, "1": {"cam_K": [null, 0, 320, 0, 500, 240, 0, 0, 1],)"
-                      R"( "depth_scale": 1.0}, "2": {"cam_K": )" + std::string(kGoodK) +
-                      R"(, "depth_scale": -1.0}})");
+  WriteRaw(path_,
+           std::string(R"({"0": {"cam_K": )") + std::string(kGoodK) +
+               R"(, "depth_scale": 1.0}, "1": {"cam_K": [null, 0, 320, 0, 500, 240, 0, 0, 1],)"
+               R"( "depth_scale": 1.0}, "2": {"cam_K": )" +
+               std::string(kGoodK) + R"(, "depth_scale": -1.0}})");
   EXPECT_TRUE(ThrowsInputError([&] { ReadSceneCamera(path_); }, path_, {"im_id 1"}));
   std::map<int, std::string> invalid;
   const SceneCameras cameras = ReadSceneCamera(path_, &invalid);

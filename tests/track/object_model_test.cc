@@ -1,3 +1,5 @@
+#include "grcpose/track/object_model.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -5,7 +7,6 @@
 
 #include "grcpose/core/error.h"
 #include "grcpose/track/multi_tracker.h"
-#include "grcpose/track/object_model.h"
 #include "grcpose/track/tracker.h"
 #include "testing/testing.h"
 #include "track/track_testing.h"
@@ -80,7 +81,9 @@ TEST_F(ObjectModelTest, MultiTrackerEqualsSeparateTrackers) {
   for (int t = 0; t < 5; ++t) {
     frames.push_back(testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, DepthKind::kMeasured));
   }
-  auto mask_of = [&](int object, int t) { return object == 0 || t == 0 ? frames[t].mask : cv::Mat(); };
+  auto mask_of = [&](int object, int t) {
+    return object == 0 || t == 0 ? frames[t].mask : cv::Mat();
+  };
   const TrackerOptions options = DeriveTrackerOptions(*model_, DepthKind::kMeasured, base);
   std::vector<std::vector<StepResult>> separate(2);
   for (int object = 0; object < 2; ++object) {

@@ -1,13 +1,14 @@
+#include "grcpose/track/tracker.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <set>
 
+#include "grcpose/core/error.h"
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/template_bank.h"
-#include "grcpose/core/error.h"
-#include "grcpose/track/tracker.h"
 #include "testing/testing.h"
 #include "track/track_testing.h"
 
@@ -237,7 +238,8 @@ TEST_P(TrackerTest, RefinementTracksAtLeastAsWellAsWithout) {
     options.refine.refine.iterations = iterations;
     Tracker tracker(options, object_, bank_, extractor_);
     for (int t = 0; t < 10; ++t) {
-      steps->push_back(tracker.Step(testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam())));
+      steps->push_back(
+          tracker.Step(testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam())));
     }
     const SequenceResult seq = tracker.Finish();
     for (size_t t = 0; t < seq.smoothed.size(); ++t) {

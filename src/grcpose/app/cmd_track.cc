@@ -64,27 +64,33 @@ void AddTrackCommand(CLI::App& app) {
                   "Dense refinement iterations per refined pose (0 disables every refinement "
                   "stage; paper settings 0/10/20/40/100)")
       ->capture_default_str();
-  auto refine_output = std::make_shared<std::string>(RefineOutputName(options->tracker.refine.output));
-  cmd->add_option("--refine-output", *refine_output,
-                  "Released causal pose: refined (the refined MAP) | fused (paper eq. A6: the MAP's "
-                  "translation and scale, rotation moved towards the refined one inside the "
-                  "trust region)")
+  auto refine_output =
+      std::make_shared<std::string>(RefineOutputName(options->tracker.refine.output));
+  cmd->add_option(
+         "--refine-output", *refine_output,
+         "Released causal pose: refined (the refined MAP) | fused (paper eq. A6: the MAP's "
+         "translation and scale, rotation moved towards the refined one inside the "
+         "trust region)")
       ->check(CLI::IsMember({"refined", "fused"}))
       ->capture_default_str();
-  cmd->add_flag("--no-refine-map", [options](int64_t) { options->tracker.refine.map = false; },
-                "Do not refine the causal MAP of each frame");
-  cmd->add_flag("--no-refine-feedback", [options](int64_t) { options->tracker.refine.feed_back = false; },
-                "The refined MAP is released but does not replace the MAP row in the next frame's "
-                "H_prop and in the stored bank");
+  cmd->add_flag(
+      "--no-refine-map", [options](int64_t) { options->tracker.refine.map = false; },
+      "Do not refine the causal MAP of each frame");
+  cmd->add_flag(
+      "--no-refine-feedback", [options](int64_t) { options->tracker.refine.feed_back = false; },
+      "The refined MAP is released but does not replace the MAP row in the next frame's "
+      "H_prop and in the stored bank");
   cmd->add_option("--refine-candidates", options->tracker.refine.candidates,
                   "Candidates of highest emission refined before the filter (0 = none)")
       ->capture_default_str();
-  cmd->add_option("--refine-propagated", options->tracker.refine.propagated,
-                  "Leading H_prop candidates refined against the new frame before the pool (0 = none)")
+  cmd->add_option(
+         "--refine-propagated", options->tracker.refine.propagated,
+         "Leading H_prop candidates refined against the new frame before the pool (0 = none)")
       ->capture_default_str();
-  cmd->add_flag("--no-refine-offline", [options](int64_t) { options->refine_offline = false; },
-                "Smoothed / Viterbi outputs as decoded (default: frames whose pose differs from the "
-                "causal one are read again and the pose refined)");
+  cmd->add_flag(
+      "--no-refine-offline", [options](int64_t) { options->refine_offline = false; },
+      "Smoothed / Viterbi outputs as decoded (default: frames whose pose differs from the "
+      "causal one are read again and the pose refined)");
   cmd->add_option("--refine-min-visible-ratio", options->tracker.refine.min_visible_ratio,
                   "The mask enters a row's refinement only when mask pixels / its rendered "
                   "silhouette is at least this (occlusion; 0 = always)")
@@ -92,8 +98,9 @@ void AddTrackCommand(CLI::App& app) {
   cmd->add_flag("--refine-proxy", options->tracker.refine.with_proxy_depth,
                 "Also refine with --depth proxy (silhouette and colour only; off by default: it "
                 "lowered ADD-S there)");
-  cmd->add_flag("--no-refine-color", [options](int64_t) { options->tracker.refine.use_color = false; },
-                "Refinement without the colour term");
+  cmd->add_flag(
+      "--no-refine-color", [options](int64_t) { options->tracker.refine.use_color = false; },
+      "Refinement without the colour term");
   auto masks_mode = std::make_shared<std::string>("auto");
   cmd->add_option("--masks-mode", *masks_mode,
                   "auto: frames without a mask file get a mask predicted by the tracker | first: "
@@ -133,7 +140,8 @@ void AddTrackCommand(CLI::App& app) {
         *refine_output == "fused" ? RefineOutput::kFused : RefineOutput::kRefined;
     const TrackJobSummary s = RunTrackJob(job);
     if (!s.bad_frames.empty()) {
-      fmt::print(stderr, "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",
+      fmt::print(stderr,
+                 "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",
                  s.bad_frames.size(), s.frames);
       for (const BadFrame& b : s.bad_frames) {
         fmt::print(stderr, " {}/{}/{}", b.scene_id, b.obj_id, b.im_id);

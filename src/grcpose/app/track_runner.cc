@@ -1,17 +1,17 @@
 #include "grcpose/app/track_runner.h"
 
 #include <fmt/core.h>
-#include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
 #include <thread>
-#include <unistd.h>
 
 #include "grcpose/app/cli_common.h"
 #include "grcpose/core/atomic_file.h"
@@ -269,11 +269,17 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
   return {{"im_id", s.frame_index},
           {"visible", s.visible},
           {"confidence", s.confidence},
-          {"candidates", {{"retrieval", d.num_retrieval}, {"pnp", d.num_pnp}, {"sim3", d.num_sim3},
-                          {"propagated", d.num_propagated}, {"after_nms", d.num_after_nms},
-                          {"solver_proj", d.num_proj_solved}, {"solver_sim", d.num_sim_solved},
-                          {"descriptor_matches", d.descriptor_matches},
-                          {"pnp_inliers", d.pnp_inliers}, {"sim3_inliers", d.sim3_inliers}}},
+          {"candidates",
+           {{"retrieval", d.num_retrieval},
+            {"pnp", d.num_pnp},
+            {"sim3", d.num_sim3},
+            {"propagated", d.num_propagated},
+            {"after_nms", d.num_after_nms},
+            {"solver_proj", d.num_proj_solved},
+            {"solver_sim", d.num_sim_solved},
+            {"descriptor_matches", d.descriptor_matches},
+            {"pnp_inliers", d.pnp_inliers},
+            {"sim3_inliers", d.sim3_inliers}}},
           {"retained_k", d.retained_k},
           {"best_residual_rel", d.best_residual_rel},
           {"selected_residual_rel", d.selected_residual_rel},
@@ -283,35 +289,54 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
           {"effective_support", s.effective_support},
           {"posterior_mass", s.posterior_mass},
           {"reset", s.reset},
-          {"mask", {{"source", MaskSourceName(s.mask_source)}, {"reliable", s.mask_reliable},
-                    {"support", s.mask_support}}},
-          {"motion", {{"method", MotionMethodName(s.motion.method)}, {"quality", s.motion.edge.quality},
-                      {"inliers", s.motion.num_inliers},
-                      {"lifted_from_estimate", s.motion.edge.lifted_from_estimate},
-                      {"rotation_log", {So3Log(s.motion.edge.rotation).x(), So3Log(s.motion.edge.rotation).y(),
-                                        So3Log(s.motion.edge.rotation).z()}},
-                      {"translation_m", {s.motion.edge.translation.x(), s.motion.edge.translation.y(),
-                                         s.motion.edge.translation.z()}}}},
-          {"refine", {{"ran", s.refine.ran}, {"loss_before", s.refine.loss_before},
-                      {"loss_after", s.refine.loss_after}, {"iterations", s.refine.iterations},
-                      {"renders", s.refine.renders}, {"accepted", s.refine.accepted},
-                      {"message", s.refine.message},
-                      {"support_radius_rad", s.refine.support_radius_rad},
-                      {"fusion_confidence", s.refine.fusion_confidence},
-                      {"fusion_weight", s.refine.fusion_weight},
-                      {"rotation_change_rad", s.refine.rotation_change_rad},
-                      {"translation_change_m", s.refine.translation_change_m},
-                      {"scale_change", s.refine.scale_change},
-                      {"candidates_refined", s.refine.candidates_refined},
-                      {"candidates_accepted", s.refine.candidates_accepted},
-                      {"propagated_refined", s.refine.propagated_refined},
-                      {"propagated_accepted", s.refine.propagated_accepted}}},
-          {"ms", {{"descriptors", s.ms_descriptors}, {"motion", s.ms_motion},
-                  {"refine", d.ms_refine}, {"dense_refine", s.ms_refine}, {"observation", d.ms_observation}, {"retrieval", d.ms_retrieval},
-                  {"geometric", d.ms_geometric}, {"matching", d.ms_matching},
-                  {"solving", d.ms_solving}, {"emission", d.ms_emission},
-                  {"filter", s.ms_filter}, {"memory", s.ms_memory}, {"mask", s.ms_mask},
-                  {"total", 1000.0 * s.seconds}}}};
+          {"mask",
+           {{"source", MaskSourceName(s.mask_source)},
+            {"reliable", s.mask_reliable},
+            {"support", s.mask_support}}},
+          {"motion",
+           {{"method", MotionMethodName(s.motion.method)},
+            {"quality", s.motion.edge.quality},
+            {"inliers", s.motion.num_inliers},
+            {"lifted_from_estimate", s.motion.edge.lifted_from_estimate},
+            {"rotation_log",
+             {So3Log(s.motion.edge.rotation).x(), So3Log(s.motion.edge.rotation).y(),
+              So3Log(s.motion.edge.rotation).z()}},
+            {"translation_m",
+             {s.motion.edge.translation.x(), s.motion.edge.translation.y(),
+              s.motion.edge.translation.z()}}}},
+          {"refine",
+           {{"ran", s.refine.ran},
+            {"loss_before", s.refine.loss_before},
+            {"loss_after", s.refine.loss_after},
+            {"iterations", s.refine.iterations},
+            {"renders", s.refine.renders},
+            {"accepted", s.refine.accepted},
+            {"message", s.refine.message},
+            {"support_radius_rad", s.refine.support_radius_rad},
+            {"fusion_confidence", s.refine.fusion_confidence},
+            {"fusion_weight", s.refine.fusion_weight},
+            {"rotation_change_rad", s.refine.rotation_change_rad},
+            {"translation_change_m", s.refine.translation_change_m},
+            {"scale_change", s.refine.scale_change},
+            {"candidates_refined", s.refine.candidates_refined},
+            {"candidates_accepted", s.refine.candidates_accepted},
+            {"propagated_refined", s.refine.propagated_refined},
+            {"propagated_accepted", s.refine.propagated_accepted}}},
+          {"ms",
+           {{"descriptors", s.ms_descriptors},
+            {"motion", s.ms_motion},
+            {"refine", d.ms_refine},
+            {"dense_refine", s.ms_refine},
+            {"observation", d.ms_observation},
+            {"retrieval", d.ms_retrieval},
+            {"geometric", d.ms_geometric},
+            {"matching", d.ms_matching},
+            {"solving", d.ms_solving},
+            {"emission", d.ms_emission},
+            {"filter", s.ms_filter},
+            {"memory", s.ms_memory},
+            {"mask", s.ms_mask},
+            {"total", 1000.0 * s.seconds}}}};
 }
 
 // What --poses-dir and --overlay need of one frame; written only after every track succeeded.
@@ -358,7 +383,8 @@ std::optional<FrameInput> ReadFrame(const TrackJobOptions& options, const TrackS
   // Too many bad frames: the input is broken, not a frame of it.
   const size_t limit = static_cast<size_t>(options.max_bad_fraction * src.im_ids.size());
   if (bad_frames.size() > limit) {
-    throw InputError(options.dataset, fmt::format("scene {} object {}: more than {:.0f}% of the {} frames are bad "
+    throw InputError(options.dataset,
+                     fmt::format("scene {} object {}: more than {:.0f}% of the {} frames are bad "
                                  "(--max-bad-fraction {}); last: {}",
                                  src.scene_id, src.obj_id, 100 * options.max_bad_fraction,
                                  src.im_ids.size(), options.max_bad_fraction, reason));
@@ -383,10 +409,11 @@ void WarnAboutMissingMasks(const TrackJobOptions& options, const TrackSource& sr
                "other {} frames get masks predicted by the tracker\n",
                track, src.has_mask(0) ? "present" : "MISSING", n - 1);
   } else if (with_mask < n && options.masks_mode == MasksMode::kAuto) {
-    fmt::print(stderr,
-               "grcpose: warning: {}: {} of {} frames have a mask; the other {} get masks predicted "
-               "by the tracker (--masks-mode)\n",
-               track, with_mask, n, n - with_mask);
+    fmt::print(
+        stderr,
+        "grcpose: warning: {}: {} of {} frames have a mask; the other {} get masks predicted "
+        "by the tracker (--masks-mode)\n",
+        track, with_mask, n, n - with_mask);
   } else if (with_mask < n) {
     fmt::print(stderr,
                "grcpose: warning: {}: {} of {} frames have a mask; --masks-mode every: the others "
@@ -403,7 +430,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   ObjectModelOptions model_options;
   model_options.kind = src.metric_cad ? MeshKind::kMetricCad : MeshKind::kGenerated;
   model_options.model_from_mesh = src.model_from_mesh;
-  if (options.depth == DepthKind::kNone) model_options.object_diameter_m = options.object_diameter_m;
+  if (options.depth == DepthKind::kNone)
+    model_options.object_diameter_m = options.object_diameter_m;
   model_options.features_dir = options.features_dir;
   model_options.template_features_dir = options.template_features_dir;
   if (options.features_dir && !options.template_features_dir) {
@@ -416,13 +444,15 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     // Named by the mesh and a hash of its absolute path; the key inside checks bytes and options.
     const fs::path mesh = fs::absolute(src.mesh_path);
     model_options.cache_path =
-        *options.model_cache_dir / fmt::format("{}-{:016x}.grcpose-model", mesh.stem().string(),
-                                               HashPurpose(mesh.string()));
+        *options.model_cache_dir /
+        fmt::format("{}-{:016x}.grcpose-model", mesh.stem().string(), HashPurpose(mesh.string()));
   }
-  const std::shared_ptr<const ObjectModel> model = ObjectModel::FromMesh(src.mesh_path, model_options);
+  const std::shared_ptr<const ObjectModel> model =
+      ObjectModel::FromMesh(src.mesh_path, model_options);
   const OnboardedObject& object = model->object();
   const DescriptorExtractor* extractor = &model->extractor();
-  const TrackerOptions tracker_options = DeriveTrackerOptions(*model, options.depth, options.tracker);
+  const TrackerOptions tracker_options =
+      DeriveTrackerOptions(*model, options.depth, options.tracker);
   Tracker tracker(model, tracker_options);
   FrameEstimator framewise(tracker_options.frame, object, model->bank());
 
@@ -449,9 +479,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     if (!read) {
       skipped[k] = 1;
       if (!options.framewise) tracker.SkipFrame(src.im_ids[k]);
-      out.diagnostics.push_back({{"im_id", src.im_ids[k]},
-                                 {"skipped", true},
-                                 {"reason", out.bad_frames.back().reason}});
+      out.diagnostics.push_back(
+          {{"im_id", src.im_ids[k]}, {"skipped", true}, {"reason", out.bad_frames.back().reason}});
       on_frame();
       continue;
     }
@@ -474,8 +503,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
       s.seconds = frame_seconds[k];
       out.diagnostics.push_back(DiagnosticsJson(s));
       if (masks_staging) {
-        const cv::Mat used = frame.mask.empty() ? cv::Mat::zeros(frame.bgr.size(), CV_8U)
-                                                : cv::Mat(frame.mask > 0);
+        const cv::Mat used =
+            frame.mask.empty() ? cv::Mat::zeros(frame.bgr.size(), CV_8U) : cv::Mat(frame.mask > 0);
         WriteMaskImage(used, *masks_staging / FrameFileName(src, k, ".png"));
       }
     } else {
@@ -535,7 +564,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
         for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
           if (!options.all_modes && mode != options.mode) continue;
           auto& pose = mode_poses[mode][k];
-          if (!mode_has_pose[mode][k] || (has_pose[k] && same(pose.first, poses[k].first))) continue;
+          if (!mode_has_pose[mode][k] || (has_pose[k] && same(pose.first, poses[k].first)))
+            continue;
           if (done && same(pose.first, done->first)) {
             pose.first = done->second;
             continue;
@@ -555,8 +585,9 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
           done = std::make_pair(decoded, pose.first);
         }
       }
-      offline_per_frame += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() /
-                           std::max<size_t>(1, src.im_ids.size());
+      offline_per_frame +=
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() /
+          std::max<size_t>(1, src.im_ids.size());
     }
     poses = mode_poses[options.mode];
     has_pose = mode_has_pose[options.mode];
@@ -566,8 +597,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     return frame_seconds[k] + (mode == OutputMode::kCausal ? 0.0 : offline_per_frame);
   };
 
-  auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose, double time_s)
-      -> std::optional<PoseEstimate> {
+  auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose,
+                      double time_s) -> std::optional<PoseEstimate> {
     const Sim3d cam_from_model = model->CamFromModel(pose.first);
     if (!cam_from_model.AllFinite()) return std::nullopt;
     PoseEstimate row;
@@ -618,8 +649,8 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (!out_dir.empty() && !fs::is_directory(out_dir)) {
     throw InputError(options.out, "output folder does not exist");
   }
-  for (const auto& dir : {options.poses_dir, options.overlay_dir, options.masks_out,
-                          options.model_cache_dir}) {
+  for (const auto& dir :
+       {options.poses_dir, options.overlay_dir, options.masks_out, options.model_cache_dir}) {
     if (dir && fs::exists(*dir) && !fs::is_directory(*dir)) {
       throw InputError(*dir, "exists and is not a folder");
     }

@@ -96,7 +96,8 @@ class BinaryReader {
     } else if (rows != M::RowsAtCompileTime || cols != M::ColsAtCompileTime) {
       Fail("corrupt (matrix shape)");
     }
-    if (n > 0) std::memcpy(m.data(), Take(n * sizeof(typename M::Scalar)), n * sizeof(typename M::Scalar));
+    if (n > 0)
+      std::memcpy(m.data(), Take(n * sizeof(typename M::Scalar)), n * sizeof(typename M::Scalar));
   }
   bool AtEnd() const { return offset_ == bytes_.size(); }
   [[noreturn]] void Fail(const std::string& what) const { throw InputError(path_, what); }
@@ -105,7 +106,8 @@ class BinaryReader {
   // An element count that fits in what is left of the file.
   uint64_t Count(size_t element_size) {
     const uint64_t n = Pod<uint64_t>();
-    if (element_size > 0 && n > (bytes_.size() - offset_) / element_size) Fail("truncated or corrupt");
+    if (element_size > 0 && n > (bytes_.size() - offset_) / element_size)
+      Fail("truncated or corrupt");
     return n;
   }
   const char* Take(size_t n) {

@@ -161,7 +161,7 @@ namespace {
 // descriptors it lifts onto the visible surface samples, accumulated later in view order.
 struct ViewWork {
   TemplateView view;
-  bool usable = false;             // something was rendered
+  bool usable = false;  // something was rendered
   int dim = 0;
   std::vector<int> lifted_points;  // sample indices this view sees
   std::vector<float> lifted;       // lifted_points.size() x dim descriptors
@@ -479,7 +479,8 @@ TemplateBank TemplateBank::Read(BinaryReader& in, const TemplateBankOptions& opt
   for (uint64_t i = 0; i < num_views; ++i) bank.views_.push_back(ReadView(in));
   in.Matrix(bank.point_descriptors_);
   const uint64_t num_points = in.Pod<uint64_t>();
-  if (num_points != static_cast<uint64_t>(bank.point_descriptors_.rows())) in.Fail("corrupt (points)");
+  if (num_points != static_cast<uint64_t>(bank.point_descriptors_.rows()))
+    in.Fail("corrupt (points)");
   for (uint64_t i = 0; i < num_points; ++i) {
     bank.point_views_.push_back(in.PodVector<int>());
     for (const int v : bank.point_views_.back()) {

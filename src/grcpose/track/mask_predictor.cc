@@ -24,10 +24,14 @@ cv::Rect Padded(const cv::Rect& r, int pad, const cv::Size& size) {
 
 const char* MaskSourceName(MaskSource source) {
   switch (source) {
-    case MaskSource::kGiven: return "given";
-    case MaskSource::kPredicted: return "predicted";
-    case MaskSource::kSearched: return "searched";
-    case MaskSource::kNone: return "none";
+    case MaskSource::kGiven:
+      return "given";
+    case MaskSource::kPredicted:
+      return "predicted";
+    case MaskSource::kSearched:
+      return "searched";
+    case MaskSource::kNone:
+      return "none";
   }
   return "?";
 }
@@ -91,9 +95,10 @@ void ColourModel::Learn(const cv::Mat& bgr, const cv::Mat& mask, int background_
   }
   for (size_t i = 0; i < n; ++i) {
     fg[i] = static_cast<float>(fg[i] / fg_sum);
-    const double local = bg_sum > 0 ? bg[i] / bg_sum : 0.0, global = far_sum > 0 ? far[i] / far_sum : 0.0;
-    bg[i] = static_cast<float>(bg_sum > 0 && far_sum > 0 ? (2 * local + global) / 3
-                                                          : local + global);
+    const double local = bg_sum > 0 ? bg[i] / bg_sum : 0.0,
+                 global = far_sum > 0 ? far[i] / far_sum : 0.0;
+    bg[i] =
+        static_cast<float>(bg_sum > 0 && far_sum > 0 ? (2 * local + global) / 3 : local + global);
   }
   if (fg_.empty() || rate >= 1) {
     fg_ = std::move(fg);

@@ -17,10 +17,11 @@ enum class MaskSource {
 const char* MaskSourceName(MaskSource source);
 
 struct MaskPredictorOptions {
-  int band_px = 8;                  // colour decides inside a band of this half-width
-  double depth_tolerance_rel = 0.1; // |measured - rendered depth| tolerance, fraction of d_o (>= 1 cm)
-  int histogram_bins = 16;          // per BGR channel
-  double update_rate = 0.1;         // colour-model EMA rate from reliable predicted masks
+  int band_px = 8;  // colour decides inside a band of this half-width
+  double depth_tolerance_rel =
+      0.1;                   // |measured - rendered depth| tolerance, fraction of d_o (>= 1 cm)
+  int histogram_bins = 16;   // per BGR channel
+  double update_rate = 0.1;  // colour-model EMA rate from reliable predicted masks
   // A prediction is reliable when at least this fraction of the rendered silhouette is
   // supported (colour, and depth where measured) and the kept mask is not tiny.
   double min_support = 0.35;

@@ -12,7 +12,8 @@ MultiTracker::MultiTracker(std::vector<std::shared_ptr<const ObjectModel>> model
     : models_(std::move(models)), num_threads_(std::max(1, num_threads)) {
   for (const auto& model : models_) {
     if (!model) throw std::invalid_argument("MultiTracker: an object model is null");
-    trackers_.push_back(std::make_unique<Tracker>(model, DeriveTrackerOptions(*model, depth, base)));
+    trackers_.push_back(
+        std::make_unique<Tracker>(model, DeriveTrackerOptions(*model, depth, base)));
   }
 }
 

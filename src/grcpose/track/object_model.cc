@@ -41,7 +41,8 @@ std::shared_ptr<const ObjectModel> ObjectModel::FromMesh(const std::filesystem::
   return model;
 }
 
-std::shared_ptr<const ObjectModel> ObjectModel::FromMesh(Mesh mesh, const ObjectModelOptions& options,
+std::shared_ptr<const ObjectModel> ObjectModel::FromMesh(Mesh mesh,
+                                                         const ObjectModelOptions& options,
                                                          const std::filesystem::path& source) {
   if (const std::string e = options.Validate(); !e.empty()) throw OptionsError(e);
   const auto t0 = std::chrono::steady_clock::now();
@@ -56,7 +57,8 @@ std::shared_ptr<const ObjectModel> ObjectModel::FromMesh(Mesh mesh, const Object
   OnboardingOptions onboarding;
   onboarding.seed = options.seed;
   onboarding.chart_json = options.chart_json;
-  if (options.kind == MeshKind::kGenerated) onboarding.object_diameter_m = options.object_diameter_m;
+  if (options.kind == MeshKind::kGenerated)
+    onboarding.object_diameter_m = options.object_diameter_m;
   model->object_ = OnboardMesh(std::move(mesh), onboarding, source);
   model->model_from_obj_ = model_from_mesh * model->object_.obj_from_mesh.Inverse();
 
@@ -73,7 +75,8 @@ std::shared_ptr<const ObjectModel> ObjectModel::FromMesh(Mesh mesh, const Object
 
 void ObjectModel::MakeExtractors() {
   if (options_.features_dir) {
-    extractor_ = std::make_unique<NpyDescriptorExtractor>(NpyDescriptorOptions{*options_.features_dir, 0});
+    extractor_ =
+        std::make_unique<NpyDescriptorExtractor>(NpyDescriptorOptions{*options_.features_dir, 0});
     template_extractor_ = std::make_unique<NpyDescriptorExtractor>(
         NpyDescriptorOptions{*options_.template_features_dir, 0});
   } else {
@@ -98,7 +101,6 @@ std::string FileBytes(const std::filesystem::path& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-
 void WriteMesh(BinaryWriter& out, const Mesh& m) {
   out.EigenVectors(m.vertices);
   out.EigenVectors(m.faces);
@@ -122,7 +124,8 @@ Mesh ReadMesh(BinaryReader& in) {
   const int rows = in.Pod<int32_t>(), cols = in.Pod<int32_t>(), type = in.Pod<int32_t>();
   const std::string data = in.String();
   if (rows > 0 && cols > 0) {
-    if (type != CV_8UC3 || data.size() != static_cast<size_t>(rows) * cols * 3) in.Fail("corrupt (texture)");
+    if (type != CV_8UC3 || data.size() != static_cast<size_t>(rows) * cols * 3)
+      in.Fail("corrupt (texture)");
     m.texture = cv::Mat(rows, cols, type, const_cast<char*>(data.data())).clone();
   }
   for (const Eigen::Vector3i& f : m.faces) {
@@ -140,12 +143,13 @@ std::string ObjectModel::CacheKey(const std::filesystem::path& mesh_path,
   const RenderOptions& r = t.render;
   const Mat4 m = o.model_from_mesh.ToMatrix();
   const std::string mesh_bytes = FileBytes(mesh_path);
-  std::string key = fmt::format("mesh {:016x} {}\nkind {}\nmodel_from_mesh", HashPurpose(mesh_bytes),
-                                mesh_bytes.size(), static_cast<int>(o.kind));
+  std::string key =
+      fmt::format("mesh {:016x} {}\nkind {}\nmodel_from_mesh", HashPurpose(mesh_bytes),
+                  mesh_bytes.size(), static_cast<int>(o.kind));
   for (int i = 0; i < 16; ++i) key += fmt::format(" {:a}", m(i / 4, i % 4));
-  key += fmt::format("\ndiameter {:a}\nchart {:016x}\nseed {}\n",
-                     o.object_diameter_m.value_or(-1.0),
-                     o.chart_json ? HashPurpose(FileBytes(*o.chart_json)) : 0, o.seed);
+  key +=
+      fmt::format("\ndiameter {:a}\nchart {:016x}\nseed {}\n", o.object_diameter_m.value_or(-1.0),
+                  o.chart_json ? HashPurpose(FileBytes(*o.chart_json)) : 0, o.seed);
   key += fmt::format("templates {} {} {:a} {:a} {:a} {:a} {} {:a} {} {:a} {}\n",
                      t.icosphere_subdivisions, t.render_size_px, t.distance_in_diameters,
                      t.fill_fraction, t.visibility_depth_tolerance, t.min_facing_cosine,

@@ -69,7 +69,8 @@ class ObjectModel {
  private:
   ObjectModel() = default;
   void MakeExtractors();
-  static std::string CacheKey(const std::filesystem::path& mesh_path, const ObjectModelOptions& options);
+  static std::string CacheKey(const std::filesystem::path& mesh_path,
+                              const ObjectModelOptions& options);
   static std::shared_ptr<const ObjectModel> LoadCache(const ObjectModelOptions& options,
                                                       const std::string& key);
   void WriteCache(const std::string& key) const;

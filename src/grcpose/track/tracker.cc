@@ -1,12 +1,11 @@
 #include "grcpose/track/tracker.h"
 
-#include <thread>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 #include "grcpose/core/error.h"
 #include "grcpose/core/parallel.h"
@@ -40,8 +39,10 @@ const ObjectModel& NonNull(const std::shared_ptr<const ObjectModel>& model) {
 
 const char* RefineOutputName(RefineOutput output) {
   switch (output) {
-    case RefineOutput::kRefined: return "refined";
-    case RefineOutput::kFused: return "fused";
+    case RefineOutput::kRefined:
+      return "refined";
+    case RefineOutput::kFused:
+      return "fused";
   }
   return "?";
 }
@@ -139,9 +140,10 @@ void Tracker::Reset() {
 }
 
 std::vector<Sim3d> Tracker::Propagate(const Sim3d& world_motion,
-                                     const Sim3d& cam_from_world) const {
+                                      const Sim3d& cam_from_world) const {
   std::vector<Sim3d> cam_from_obj;
-  if (prev_candidates_.empty() || prev_log_q_.size() != prev_candidates_.size()) return cam_from_obj;
+  if (prev_candidates_.empty() || prev_log_q_.size() != prev_candidates_.size())
+    return cam_from_obj;
   for (const int i : TopIndices(prev_log_q_, options_.num_propagated)) {
     cam_from_obj.push_back(cam_from_world * (world_motion * prev_candidates_[i].world_from_obj));
   }
@@ -197,8 +199,9 @@ cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
   if (cv::countNonZero(region) == 0) return region;
   const cv::Rect box = cv::boundingRect(region);
   const int radius = std::max(8, static_cast<int>(0.25 * std::max(box.width, box.height)));
-  cv::dilate(region > 0, region,
-             cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+  cv::dilate(
+      region > 0, region,
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
   return region;
 }
 
@@ -271,12 +274,12 @@ StepResult Tracker::Step(const FrameInput& input) {
   std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
 
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
-  const bool refine_on = options_.refine.Enabled() &&
-                         (frame.depth_kind != DepthKind::kProxy || options_.refine.with_proxy_depth);
-  const bool mask_usable =
-      refine_on && cv::countNonZero(mask) >= options_.frame.observation.min_mask_pixels &&
-      (result.mask_source == MaskSource::kGiven ||
-       (result.mask_source == MaskSource::kPredicted && result.mask_reliable));
+  const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
+                                                       options_.refine.with_proxy_depth);
+  const bool mask_usable = refine_on &&
+                           cv::countNonZero(mask) >= options_.frame.observation.min_mask_pixels &&
+                           (result.mask_source == MaskSource::kGiven ||
+                            (result.mask_source == MaskSource::kPredicted && result.mask_reliable));
   const bool can_refine = mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = mask_usable;
   // Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.
@@ -371,7 +374,8 @@ StepResult Tracker::Step(const FrameInput& input) {
     const Sim3d parent = candidates[map].cam_from_obj;
     std::optional<Sim3d> temporal;
     if (edge.Valid() && last_pose_ && previous_.valid) {
-      temporal = frame.cam_from_world * (motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+      temporal =
+          frame.cam_from_world * (motion * (previous_.cam_from_world.Inverse() * *last_pose_));
     }
     const bool map_mask_usable = mask_usable && row_mask_usable(map);
     result.refine_mask_usable = map_mask_usable;
@@ -499,7 +503,8 @@ StepResult Tracker::Step(const FrameInput& input) {
     low_confidence_frames_ = 0;
   }
 
-  unsupported_mask_frames_ = result.visible && result.mask_reliable ? 0 : unsupported_mask_frames_ + 1;
+  unsupported_mask_frames_ =
+      result.visible && result.mask_reliable ? 0 : unsupported_mask_frames_ + 1;
   // The colour model learns from given masks and from reliable predictions of visible frames.
   if (options_.predict_missing_masks &&
       (result.mask_source == MaskSource::kGiven ||

@@ -64,22 +64,24 @@ struct TrackRefineOptions {
   double min_visible_ratio = 0.0;
   // The refinement mesh: the object mesh clustered to at most this many faces.
   int max_mesh_faces = 20000;
-  bool Enabled() const { return refine.iterations > 0 && (map || candidates > 0 || propagated > 0); }
+  bool Enabled() const {
+    return refine.iterations > 0 && (map || candidates > 0 || propagated > 0);
+  }
   std::string Validate() const;
 };
 
 // Per-frame record of the refinement stages.
 struct RefineDiagnostics {
-  bool ran = false;              // the MAP was refined this frame
+  bool ran = false;                        // the MAP was refined this frame
   double loss_before = 0, loss_after = 0;  // l_meas at the MAP and at the refined pose
   int iterations = 0, renders = 0;
   bool accepted = false;
-  std::string message;           // why the start was returned, when it was
+  std::string message;            // why the start was returned, when it was
   double support_radius_rad = 0;  // eta_t
   double fusion_confidence = 0;   // iota_t
   double fusion_weight = 0;       // omega_t (RotationFusionWeight)
   double rotation_change_rad = 0, translation_change_m = 0;  // released vs unrefined MAP
-  double scale_change = 1;        // released scale / MAP scale
+  double scale_change = 1;                                   // released scale / MAP scale
   int candidates_refined = 0, candidates_accepted = 0;
   int propagated_refined = 0, propagated_accepted = 0;
 };
@@ -127,10 +129,10 @@ struct StepResult {
   FrameDiagnostics diagnostics;
   RelativeMotionReport motion;
   RefineDiagnostics refine;
-  Sim3d unrefined_cam_from_obj;     // the MAP row before refinement (= cam_from_obj without it)
+  Sim3d unrefined_cam_from_obj;  // the MAP row before refinement (= cam_from_obj without it)
   double seconds = 0;
-  double ms_descriptors = 0, ms_motion = 0, ms_frame = 0, ms_filter = 0, ms_memory = 0,
-         ms_mask = 0, ms_refine = 0;
+  double ms_descriptors = 0, ms_motion = 0, ms_frame = 0, ms_filter = 0, ms_memory = 0, ms_mask = 0,
+         ms_refine = 0;
 };
 
 struct SequenceResult {
