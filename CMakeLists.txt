@@ -16,6 +16,11 @@ option(GRCPOSE_BUILD_PYTHON "Build the Python module (pybind11) when pybind11 is
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 option(GRCPOSE_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; ASan + UBSan)" OFF)
 
+# Before any add_subdirectory: tests are registered by tests/, fuzz/ and python/.
+if(GRCPOSE_BUILD_TESTS)
+  enable_testing()
+endif()
+
 add_compile_options(-Wall -Wextra)
 if(GRCPOSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
@@ -108,7 +113,6 @@ if(GRCPOSE_BUILD_PYTHON)
 endif()
 
 if(GRCPOSE_BUILD_TESTS)
-  enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
   add_subdirectory(tests)
