@@ -42,6 +42,17 @@ struct Problem {
   Sim3d truth = testing::ObjectPoseInFront();
   testing::SyntheticFrame frame;
   std::vector<Sim3d> starts;  // 5 deg and 1 cm off
+
+  // The frame as RefinePose's input (without depth: RGB only).
+  RefineInput Input(const Mesh& mesh, bool with_depth = true) const {
+    RefineInput input;
+    input.camera = camera;
+    input.mask = frame.mask;
+    input.depth = with_depth ? frame.depth : cv::Mat();
+    input.bgr = frame.bgr;
+    input.mesh = &mesh;
+    return input;
+  }
 };
 
 // Starts `angle_deg` and `shift_mm` off the truth (16 of them, cycled).
@@ -61,12 +72,7 @@ Problem MakeProblem(const Mesh& mesh, double angle_deg = 5, double shift_mm = 10
 void RefineFrame(benchmark::State& state, const Mesh& mesh) {
   const Problem problem =
       state.range(2) > 0 ? MakeProblem(mesh, state.range(2), state.range(3)) : MakeProblem(mesh);
-  RefineInput input;
-  input.camera = problem.camera;
-  input.mask = problem.frame.mask;
-  input.depth = state.range(1) ? problem.frame.depth : cv::Mat();
-  input.bgr = problem.frame.bgr;
-  input.mesh = &mesh;
+  const RefineInput input = problem.Input(mesh, state.range(1) != 0);
   RefineOptions options;
   options.iterations = static_cast<int>(state.range(0));
   options.closed_surface = IsClosedOutwardSurface(mesh);
@@ -129,12 +135,7 @@ BENCHMARK(BM_RefineBlob15k)
 void BM_TermEvaluations(benchmark::State& state) {
   const Mesh& mesh = Blob15k();
   const Problem problem = MakeProblem(mesh);
-  RefineInput input;
-  input.camera = problem.camera;
-  input.mask = problem.frame.mask;
-  input.depth = problem.frame.depth;
-  input.bgr = problem.frame.bgr;
-  input.mesh = &mesh;
+  const RefineInput input = problem.Input(mesh);
   const RefineOptions options;
   const refine_detail::ActiveTerms active = refine_detail::FindActiveTerms(input);
   const refine_detail::SetBuilder builder{&input, &options, &active,
@@ -174,12 +175,7 @@ BENCHMARK(BM_TermEvaluations)->Unit(benchmark::kMicrosecond);
 void BM_PrepareFrame(benchmark::State& state) {
   const Mesh& mesh = Blob15k();
   const Problem problem = MakeProblem(mesh);
-  RefineInput input;
-  input.camera = problem.camera;
-  input.mask = problem.frame.mask;
-  input.depth = problem.frame.depth;
-  input.bgr = problem.frame.bgr;
-  input.mesh = &mesh;
+  const RefineInput input = problem.Input(mesh);
   refine_detail::ActiveTerms active = refine_detail::FindActiveTerms(input);
   active.sil = state.range(0) == 0;
   active.rgb = state.range(0) == 1;
