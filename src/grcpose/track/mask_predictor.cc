@@ -157,7 +157,7 @@ MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& re
 }
 
 // The rendered silhouette S of the predicted pose, decided pixel by pixel inside its dilation
-// (by band_px, or by a third of its size when `widen`). Depth, where measured, rejects pixels
+// (by a sixth of its size, a third when `widen`; at least band_px). Depth, where measured, rejects pixels
 // off the rendered surface (occluders in front, background behind) and, outside S, pixels off
 // the object's depth range. Colour P(fg | c) keeps the core of S unless clearly background
 // (>= 0.2), the band along its boundary when object-like (>= 0.5), and pixels outside S when
