@@ -61,7 +61,8 @@ void BM_FrameEstimateK64(benchmark::State& state) {
   for (auto _ : state) {
     const FrameInput& frame = scene.frames[n % scene.frames.size()];
     const auto t0 = std::chrono::steady_clock::now();
-    const DenseDescriptors descriptors = scene.extractor.Extract(frame.bgr, frame.mask, frame.frame_index);
+    const DenseDescriptors descriptors =
+        scene.extractor.Extract(frame.bgr, frame.mask, frame.frame_index);
     ms_descriptors +=
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const FrameEstimate estimate = estimator.Estimate(frame, descriptors);
@@ -118,7 +119,11 @@ void BM_CausalTrackingK64(benchmark::State& state) {
   state.counters["descr_ms"] = ms_descriptors / frames;
   state.counters["estimate_ms"] = ms_frame / frames;  // FrameEstimator::Estimate, wall time
 }
-BENCHMARK(BM_CausalTrackingK64)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_CausalTrackingK64)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
     ->Iterations(1);
 
 // N objects of one video: MultiTracker (one shared ObjectModel, the objects stepped in parallel
@@ -169,4 +174,3 @@ BENCHMARK(BM_MultiTracker)
 
 }  // namespace
 }  // namespace grcpose
-

@@ -28,9 +28,8 @@ TEST(MillimetreConversion, DecimalMillimetresSurviveReadThenWriteBitExactly) {
   Rng rng(testing::TestSeed());
   for (int i = 0; i < 20000; ++i) {
     // Values as BOP files hold them: up to 6 decimals, within +-5 m.
-    const double mm = static_cast<double>(static_cast<int64_t>(rng.UniformInt(10000000000)) -
-                                          5000000000) /
-                      1e6;
+    const double mm =
+        static_cast<double>(static_cast<int64_t>(rng.UniformInt(10000000000)) - 5000000000) / 1e6;
     ASSERT_EQ(io_internal::MToMm(io_internal::MmToM(mm)), mm) << mm;
   }
   EXPECT_EQ(io_internal::MmToM(250.5), 0.2505);
@@ -47,8 +46,8 @@ TEST(MillimetreConversion, MetresSurviveWriteThenReadWheneverRepresentable) {
     ASSERT_LE(std::abs(back - m), 2 * std::abs(std::nextafter(m, 10.0) - m)) << m;
     exact += back == m;
   }
-  // A few metre values have no millimetre double that divides back onto them (ulp ratio 1.024; about 5% here);
-  // all others must round trip exactly.
+  // A few metre values have no millimetre double that divides back onto them (ulp ratio 1.024;
+  // about 5% here); all others must round trip exactly.
   EXPECT_GT(exact, n * 93 / 100);
 }
 
@@ -111,7 +110,8 @@ TEST(SceneCamera, WritesTheExactExpectedBytes) {
 
 TEST(SceneCamera, ReadsBopToolkitStyleFileWithMillimetresConvertedExactly) {
   const fs::path path = testing::TempDir() / "scene_camera.json";
-  WriteRaw(path, R"({"0": {"cam_K": [572.4114, 0.0, 325.2611, 0.0, 573.57043, 242.04899, 0.0, 0.0, 1.0],
+  WriteRaw(path,
+           R"({"0": {"cam_K": [572.4114, 0.0, 325.2611, 0.0, 573.57043, 242.04899, 0.0, 0.0, 1.0],
     "cam_R_w2c": [1, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_w2c": [100, -250.5, 1234.5678],
     "depth_scale": 1.0, "elev": 45, "mode": 0}})");
   const SceneCameras cameras = ReadSceneCamera(path);
@@ -199,24 +199,24 @@ TEST_F(SceneCameraMalformed, BadLastRowOfK) {
                     {"last row must be [0, 0, 1]"}));
 }
 TEST_F(SceneCameraMalformed, NonPositiveDepthScale) {
-  EXPECT_TRUE(Fails(std::string(R"({"0": {"cam_K": )") + std::string(kGoodK) +
-                        R"(, "depth_scale": 0}})",
-                    {"depth_scale must be > 0"}));
+  EXPECT_TRUE(
+      Fails(std::string(R"({"0": {"cam_K": )") + std::string(kGoodK) + R"(, "depth_scale": 0}})",
+            {"depth_scale must be > 0"}));
 }
 TEST_F(SceneCameraMalformed, NonIntegerImIdKey) {
-  EXPECT_TRUE(Fails(std::string(R"({"abc": {"cam_K": )") + std::string(kGoodK) +
-                        R"(, "depth_scale": 1}})",
-                    {"key \"abc\" is not a valid im_id"}));
-  EXPECT_TRUE(Fails(std::string(R"({"1.5": {"cam_K": )") + std::string(kGoodK) +
-                        R"(, "depth_scale": 1}})",
-                    {"key \"1.5\""}));
-  EXPECT_TRUE(Fails(std::string(R"({"-1": {"cam_K": )") + std::string(kGoodK) +
-                        R"(, "depth_scale": 1}})",
-                    {"key \"-1\""}));
+  EXPECT_TRUE(
+      Fails(std::string(R"({"abc": {"cam_K": )") + std::string(kGoodK) + R"(, "depth_scale": 1}})",
+            {"key \"abc\" is not a valid im_id"}));
+  EXPECT_TRUE(
+      Fails(std::string(R"({"1.5": {"cam_K": )") + std::string(kGoodK) + R"(, "depth_scale": 1}})",
+            {"key \"1.5\""}));
+  EXPECT_TRUE(
+      Fails(std::string(R"({"-1": {"cam_K": )") + std::string(kGoodK) + R"(, "depth_scale": 1}})",
+            {"key \"-1\""}));
 }
 TEST_F(SceneCameraMalformed, DuplicateImIdAfterParsing) {
-  const std::string cam = std::string(R"({"cam_K": )") + std::string(kGoodK) +
-                          R"(, "depth_scale": 1})";
+  const std::string cam =
+      std::string(R"({"cam_K": )") + std::string(kGoodK) + R"(, "depth_scale": 1})";
   EXPECT_TRUE(Fails("{\"1\": " + cam + ", \"01\": " + cam + "}", {"duplicate im_id 1"}));
 }
 TEST_F(SceneCameraMalformed, RotationWithoutTranslation) {
@@ -314,8 +314,9 @@ TEST_F(SceneGtMalformed, ReflectionIsNotARotation) {
                     {"reflection"}));
 }
 TEST_F(SceneGtMalformed, MissingObjId) {
-  EXPECT_TRUE(Fails(R"({"0": [{"cam_R_m2c": [1, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_m2c": [0, 0, 1]}]})",
-                    {"missing key \"obj_id\""}));
+  EXPECT_TRUE(
+      Fails(R"({"0": [{"cam_R_m2c": [1, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_m2c": [0, 0, 1]}]})",
+            {"missing key \"obj_id\""}));
 }
 TEST_F(SceneGtMalformed, NonIntegerObjId) {
   EXPECT_TRUE(Fails(R"({"0": [{"cam_R_m2c": [1, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_m2c": [0, 0, 1],
@@ -417,12 +418,15 @@ TEST(ModelsInfo, RejectsMalformedSymmetries) {
   const fs::path path = testing::TempDir() / "models_info.json";
   const std::string base =
       R"("diameter": 100, "min_x": -1, "min_y": -1, "min_z": -1, "size_x": 2, "size_y": 2, "size_z": 2)";
-  WriteRaw(path, "{\"4\": {" + base +
-                     R"(, "symmetries_discrete": [[1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0]]}})");
-  EXPECT_TRUE(ThrowsInputError([&] { ReadModelsInfo(path); }, path,
-                               {"obj_id 4", "symmetries_discrete[0] must have 16 numbers, got 15"}));
-  WriteRaw(path, "{\"4\": {" + base +
-                     R"(, "symmetries_discrete": [[2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]]}})");
+  WriteRaw(path,
+           "{\"4\": {" + base +
+               R"(, "symmetries_discrete": [[1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0]]}})");
+  EXPECT_TRUE(
+      ThrowsInputError([&] { ReadModelsInfo(path); }, path,
+                       {"obj_id 4", "symmetries_discrete[0] must have 16 numbers, got 15"}));
+  WriteRaw(path,
+           "{\"4\": {" + base +
+               R"(, "symmetries_discrete": [[2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]]}})");
   EXPECT_TRUE(ThrowsInputError([&] { ReadModelsInfo(path); }, path, {"is not a rotation"}));
   WriteRaw(path, "{\"4\": {" + base + R"(, "symmetries_continuous": [{"axis": [0, 0, 0],
     "offset": [0, 0, 0]}]}})");
@@ -431,8 +435,8 @@ TEST(ModelsInfo, RejectsMalformedSymmetries) {
     "size_z": 2}})");
   EXPECT_TRUE(ThrowsInputError([&] { ReadModelsInfo(path); }, path, {"missing key \"diameter\""}));
   WriteRaw(path, "{\"obj\": {" + base + "}}");
-  EXPECT_TRUE(ThrowsInputError([&] { ReadModelsInfo(path); }, path,
-                               {"key \"obj\" is not a valid obj_id"}));
+  EXPECT_TRUE(
+      ThrowsInputError([&] { ReadModelsInfo(path); }, path, {"key \"obj\" is not a valid obj_id"}));
 }
 
 TEST(TestTargets, RoundTripsOneTargetPerLine) {
@@ -547,8 +551,8 @@ TEST(BopPaths, PrefersPngThenJpgAndListsSceneFolders) {
   WriteRaw(split / "000001" / "rgb" / "000005.png", "x");
   EXPECT_EQ(paths.RgbPath(1, 5), split / "000001" / "rgb" / "000005.png");
   paths.split = "val";
-  EXPECT_TRUE(ThrowsInputError([&] { paths.SceneIds(); }, paths.root / "val",
-                               {"split folder not found"}));
+  EXPECT_TRUE(
+      ThrowsInputError([&] { paths.SceneIds(); }, paths.root / "val", {"split folder not found"}));
 }
 
 }  // namespace

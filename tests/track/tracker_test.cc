@@ -65,7 +65,8 @@ TEST_P(TrackerTest, SurvivesFullOcclusionAndReacquiresWithinThreeFrames) {
   // Correct before the occlusion and again within 3 frames of reappearance.
   const Sim3d obj_from_mesh = object_.obj_from_mesh;
   auto error_deg = [&](int t) {
-    return RotationDistance(steps[t].cam_from_obj, PoseAt(t) * obj_from_mesh.Inverse()) * 180 / M_PI;
+    return RotationDistance(steps[t].cam_from_obj, PoseAt(t) * obj_from_mesh.Inverse()) * 180 /
+           M_PI;
   };
   auto error_m = [&](int t) {
     return TranslationDistance(steps[t].cam_from_obj, PoseAt(t) * obj_from_mesh.Inverse());
@@ -259,7 +260,9 @@ TEST_P(TrackerTest, RefinementTracksAtLeastAsWellAsWithout) {
     EXPECT_FALSE(off[t].refine.ran);
     EXPECT_TRUE(on[t].refine.ran) << "frame " << t;
     EXPECT_TRUE(std::isfinite(on[t].refine.loss_before) && std::isfinite(on[t].refine.loss_after));
-    if (on[t].refine.accepted) EXPECT_LE(on[t].refine.loss_after, on[t].refine.loss_before);
+    if (on[t].refine.accepted) {
+      EXPECT_LE(on[t].refine.loss_after, on[t].refine.loss_before);
+    }
     EXPECT_GE(on[t].refine.fusion_weight, 0.0);
     EXPECT_LE(on[t].refine.fusion_weight, 1.0);
     rot_off += RotationDistance(off[t].cam_from_obj, truth) * 180 / M_PI / 10;
@@ -354,7 +357,8 @@ TEST(TrackerInput, MalformedFrameIsInputError) {
   BuiltinDescriptorExtractor extractor;
   const TemplateBank bank = TemplateBank::Build(object, extractor);
   Tracker tracker(TrackerOptions{}, object, bank, extractor);
-  FrameInput frame = testing::RenderTestFrame(mesh, PoseAt(0), testing::TestCamera(), 0, DepthKind::kNone);
+  FrameInput frame =
+      testing::RenderTestFrame(mesh, PoseAt(0), testing::TestCamera(), 0, DepthKind::kNone);
   frame.camera.fx = std::nan("");
   EXPECT_THROW(tracker.Step(frame), InputError);
 }

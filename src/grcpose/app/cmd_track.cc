@@ -12,34 +12,48 @@ void AddTrackCommand(CLI::App& app) {
   auto mode = std::make_shared<std::string>("causal");
   auto top_k = std::make_shared<int>(0);
   CLI::App* cmd = app.add_subcommand("track", "Track objects through a BOP or YCBInEOAT sequence");
-  cmd->add_option("--dataset", options->dataset, "BOP dataset folder or YCBInEOAT sequence folder")->required();
-  cmd->add_option("--scene", options->scenes, "Scene id (repeatable) or 'all'")->default_val(std::vector<std::string>{"all"});
+  cmd->add_option("--dataset", options->dataset, "BOP dataset folder or YCBInEOAT sequence folder")
+      ->required();
+  cmd->add_option("--scene", options->scenes, "Scene id (repeatable) or 'all'")
+      ->default_val(std::vector<std::string>{"all"});
   cmd->add_option("--split", options->split, "BOP split folder")->default_val("test");
-  cmd->add_option("--obj-id", options->obj_id, "Object id (default: every target object of the scene)");
-  cmd->add_option("--mesh", options->mesh, "Mesh the tracker uses (default: the dataset model = metric CAD); {obj_id} in the path becomes the 6-digit object id");
+  cmd->add_option("--obj-id", options->obj_id,
+                  "Object id (default: every target object of the scene)");
+  cmd->add_option("--mesh", options->mesh,
+                  "Mesh the tracker uses (default: the dataset model = metric CAD); {obj_id} in "
+                  "the path becomes the 6-digit object id");
   cmd->add_option("--mesh-to-model", options->mesh_to_model,
-                  "JSON similarity {scale, rotation[9], translation_m[3]}: x_model = s R x_mesh + t ({obj_id} as in --mesh)");
+                  "JSON similarity {scale, rotation[9], translation_m[3]}: x_model = s R x_mesh + "
+                  "t ({obj_id} as in --mesh)");
   cmd->add_option("--depth", *depth, "Scene geometry: measured | proxy | none")
-      ->check(CLI::IsMember({"measured", "proxy", "none"}))->default_val("measured");
-  cmd->add_option("--depth-dir", options->depth_dir, "Depth folder name (default depth, or depth_proxy)");
+      ->check(CLI::IsMember({"measured", "proxy", "none"}))
+      ->default_val("measured");
+  cmd->add_option("--depth-dir", options->depth_dir,
+                  "Depth folder name (default depth, or depth_proxy)");
   cmd->add_option("--masks", options->masks_dir, "Mask folder with {im_id:06d}_{obj_id:06d}.png");
-  cmd->add_option("--features-dir", options->features_dir, "Per-frame .npy descriptor maps {im_id:06d}.npy");
+  cmd->add_option("--features-dir", options->features_dir,
+                  "Per-frame .npy descriptor maps {im_id:06d}.npy");
   cmd->add_option("--template-features", options->template_features_dir,
                   ".npy descriptor maps of the template views {view:06d}.npy");
   cmd->add_option("--mode", *mode, "Output: causal | smooth (forward-backward) | viterbi")
-      ->check(CLI::IsMember({"causal", "smooth", "viterbi"}))->default_val("causal");
+      ->check(CLI::IsMember({"causal", "smooth", "viterbi"}))
+      ->default_val("causal");
   cmd->add_flag("--all-modes", options->all_modes,
                 "Also write <out>_causal.csv, <out>_smooth.csv and <out>_viterbi.csv from one run");
-  cmd->add_flag("--framewise", options->framewise, "Per-frame estimates only (no temporal inference)");
+  cmd->add_flag("--framewise", options->framewise,
+                "Per-frame estimates only (no temporal inference)");
   cmd->add_option("--object-diameter", options->object_diameter_m,
                   "RGB-only scale prior: object diameter in metres (default: the mesh's own size)");
   cmd->add_option("--out", options->out, "Results CSV (BOP format)")->required();
-  cmd->add_option("--poses-dir", options->poses_dir, "Write one 4x4 cam_from_model text file per frame");
+  cmd->add_option("--poses-dir", options->poses_dir,
+                  "Write one 4x4 cam_from_model text file per frame");
   cmd->add_option("--overlay", options->overlay_dir, "Write overlay PNGs (3D box and axes)");
   cmd->add_option("--diagnostics", options->diagnostics_json, "Per-frame diagnostics JSON");
-  cmd->add_option("--top-k", *top_k, "Candidates kept per frame (default 64 generated mesh, 128 metric CAD)");
-  cmd->add_flag("--no-memory", [options](int64_t) { options->tracker.use_memory = false; },
-                "Ablation: no posterior-gated surface memory");
+  cmd->add_option("--top-k", *top_k,
+                  "Candidates kept per frame (default 64 generated mesh, 128 metric CAD)");
+  cmd->add_flag(
+      "--no-memory", [options](int64_t) { options->tracker.use_memory = false; },
+      "Ablation: no posterior-gated surface memory");
   cmd->add_option("--propagated", options->tracker.num_propagated,
                   "Previous high-posterior candidates moved into the next pool (H_prop; 0 = none)")
       ->capture_default_str();
@@ -58,7 +72,9 @@ void AddTrackCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--tau", options->tracker.filter.default_tau, "Emission temperature tau")
       ->capture_default_str();
-  cmd->add_option("--threads", options->threads, "Worker threads: whole tracks in parallel, the rest over each frame's candidates")->default_val(1);
+  cmd->add_option("--threads", options->threads,
+                  "Worker threads: whole tracks in parallel, the rest over each frame's candidates")
+      ->default_val(1);
   cmd->add_option("--seed", options->seed, "Seed of every random choice")->default_val(0);
   cmd->add_option("--refine-iters", options->tracker.refine.refine.iterations,
                   "Dense refinement iterations per refined pose (0 disables every refinement "
@@ -127,7 +143,7 @@ void AddTrackCommand(CLI::App& app) {
     job.depth = *depth == "measured" ? DepthKind::kMeasured
                 : *depth == "proxy"  ? DepthKind::kProxy
                                      : DepthKind::kNone;
-    job.mode = *mode == "causal" ? OutputMode::kCausal
+    job.mode = *mode == "causal"   ? OutputMode::kCausal
                : *mode == "smooth" ? OutputMode::kSmooth
                                    : OutputMode::kViterbi;
     // Paper: K = 64 with a generated mesh, 128 with metric CAD.
@@ -148,8 +164,9 @@ void AddTrackCommand(CLI::App& app) {
       }
       fmt::print(stderr, " (scene/object/im_id)\n");
     }
-    fmt::print("tracked {} track(s), {} frames in {:.1f} s ({:.1f} frames/s); results: {}\n", s.tracks,
-               s.frames, s.seconds, s.seconds > 0 ? s.frames / s.seconds : 0.0, job.out.string());
+    fmt::print("tracked {} track(s), {} frames in {:.1f} s ({:.1f} frames/s); results: {}\n",
+               s.tracks, s.frames, s.seconds, s.seconds > 0 ? s.frames / s.seconds : 0.0,
+               job.out.string());
   });
 }
 

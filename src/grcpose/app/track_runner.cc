@@ -89,8 +89,8 @@ std::vector<int> ParseScenes(const std::vector<std::string>& scenes, const BopPa
 std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
   BopPaths paths{options.dataset, options.split};
   if (!fs::is_directory(paths.root / paths.split)) {
-    throw InputError(paths.root / paths.split, "not a BOP split folder (expected <dataset>/" +
-                                                   paths.split + "/<scene>/)");
+    throw InputError(paths.root / paths.split,
+                     "not a BOP split folder (expected <dataset>/" + paths.split + "/<scene>/)");
   }
   std::vector<TestTarget> targets;
   if (fs::exists(paths.TestTargetsPath())) targets = ReadTestTargets(paths.TestTargetsPath());
@@ -105,7 +105,8 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
         ReadSceneCamera(scene_dir / "scene_camera.json", invalid_cameras.get()));
     if (cameras->empty()) throw InputError(scene_dir / "scene_camera.json", "no valid frames");
     auto gt = std::make_shared<SceneGt>();
-    if (fs::exists(scene_dir / "scene_gt.json")) *gt = ReadSceneGt(scene_dir / "scene_gt.json");
+    if (fs::exists(scene_dir / "scene_gt.json"))
+      *gt = ReadSceneGt(scene_dir / "scene_gt.json");
     else if (!options.masks_dir) {
       throw InputError(scene_dir / "scene_gt.json",
                        "missing: needed to find mask_visib instances (or give --masks)");
@@ -148,9 +149,9 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
         src.metric_cad = true;
       }
       const DepthKind depth = options.depth;
-      const std::string depth_dir =
-          !options.depth_dir.empty() ? options.depth_dir
-                                     : (depth == DepthKind::kProxy ? "depth_proxy" : "depth");
+      const std::string depth_dir = !options.depth_dir.empty()
+                                        ? options.depth_dir
+                                        : (depth == DepthKind::kProxy ? "depth_proxy" : "depth");
       const auto masks_dir = options.masks_dir;
       const MasksMode masks_mode = options.masks_mode;
       auto mask_path = [=](size_t k) -> std::optional<fs::path> {
@@ -181,13 +182,15 @@ std::vector<TrackSource> BopSources(const TrackJobOptions& options) {
         const cv::Size size = f.bgr.size();
         f.camera = PinholeCamera::FromK(cam.K, size.width, size.height);
         if (const std::string e = f.camera.Validate(); !e.empty()) {
-          throw InputError(scene_dir / "scene_camera.json", "im_id " + std::to_string(im) + ": " + e);
+          throw InputError(scene_dir / "scene_camera.json",
+                           "im_id " + std::to_string(im) + ": " + e);
         }
         f.cam_from_world = cam.cam_from_world.value_or(Sim3d::Identity());
         f.mask = LoadMask(mask_path(k), k, masks_mode, size);
         if (depth != DepthKind::kNone) {
           const fs::path p = paths.DepthPath(scene_id, im, depth_dir);
-          if (!fs::exists(p)) throw InputError(p, "depth image not found (see --depth / --depth-dir)");
+          if (!fs::exists(p))
+            throw InputError(p, "depth image not found (see --depth / --depth-dir)");
           f.depth = ReadDepthImage(p, cam.depth_scale, size);
           f.depth_kind = depth;
         }
@@ -236,14 +239,17 @@ void DrawOverlay(cv::Mat& bgr, const PinholeCamera& camera, const Sim3d& cam_fro
                  const Eigen::AlignedBox3d& box, double diameter, double confidence) {
   auto project = [&](const Vec3& p_obj) -> std::optional<cv::Point> {
     const auto uv = camera.Project(cam_from_obj * p_obj);
-    if (!uv || !uv->allFinite() || std::abs(uv->x()) > 1e5 || std::abs(uv->y()) > 1e5) return std::nullopt;
-    return cv::Point(static_cast<int>(std::lround(uv->x() - 0.5)), static_cast<int>(std::lround(uv->y() - 0.5)));
+    if (!uv || !uv->allFinite() || std::abs(uv->x()) > 1e5 || std::abs(uv->y()) > 1e5)
+      return std::nullopt;
+    return cv::Point(static_cast<int>(std::lround(uv->x() - 0.5)),
+                     static_cast<int>(std::lround(uv->y() - 0.5)));
   };
   const cv::Scalar box_colour = confidence > 0.3 ? cv::Scalar(0, 220, 0) : cv::Scalar(0, 140, 255);
   Vec3 corners[8];
   for (int c = 0; c < 8; ++c) {
-    corners[c] = Vec3((c & 1) ? box.max().x() : box.min().x(), (c & 2) ? box.max().y() : box.min().y(),
-                      (c & 4) ? box.max().z() : box.min().z());
+    corners[c] =
+        Vec3((c & 1) ? box.max().x() : box.min().x(), (c & 2) ? box.max().y() : box.min().y(),
+             (c & 4) ? box.max().z() : box.min().z());
   }
   for (int a = 0; a < 8; ++a) {
     for (int b = a + 1; b < 8; ++b) {
@@ -255,13 +261,14 @@ void DrawOverlay(cv::Mat& bgr, const PinholeCamera& camera, const Sim3d& cam_fro
   }
   const Vec3 centre = box.center();
   const auto o = project(centre);
-  const cv::Scalar axis_colour[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
+  const cv::Scalar axis_colour[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0),
+                                     cv::Scalar(255, 0, 0)};
   for (int k = 0; k < 3; ++k) {
     const auto e = project(centre + 0.5 * diameter * Vec3::Unit(k));
     if (o && e) cv::line(bgr, *o, *e, axis_colour[k], 2, cv::LINE_AA);
   }
-  cv::putText(bgr, fmt::format("conf {:.2f}", confidence), cv::Point(8, 20), cv::FONT_HERSHEY_SIMPLEX,
-              0.5, box_colour, 1, cv::LINE_AA);
+  cv::putText(bgr, fmt::format("conf {:.2f}", confidence), cv::Point(8, 20),
+              cv::FONT_HERSHEY_SIMPLEX, 0.5, box_colour, 1, cv::LINE_AA);
 }
 
 nlohmann::json DiagnosticsJson(const StepResult& s) {
@@ -490,7 +497,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
       const auto t0 = std::chrono::steady_clock::now();
       const DenseDescriptors d = extractor->Extract(frame.bgr, frame.mask, frame.frame_index);
       const FrameEstimate e = framewise.Estimate(frame, d);
-      frame_seconds[k] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      frame_seconds[k] =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (e.best >= 0) {
         poses[k] = {e.candidates[e.best].cam_from_obj, e.confidence};
         has_pose[k] = 1;
@@ -528,15 +536,17 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   // Offline decodings over the stored bank; with all_modes every mode's rows are kept.
   std::map<OutputMode, std::vector<std::pair<Sim3d, double>>> mode_poses;
   std::map<OutputMode, std::vector<char>> mode_has_pose;
-  const bool run_offline = !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal);
+  const bool run_offline =
+      !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal);
   double offline_per_frame = 0;
   if (run_offline) {
     mode_poses[OutputMode::kCausal] = poses;
     mode_has_pose[OutputMode::kCausal] = has_pose;
     const auto t0 = std::chrono::steady_clock::now();
     const SequenceResult seq = tracker.Finish();
-    offline_per_frame = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
-                        std::max<size_t>(1, src.im_ids.size());
+    offline_per_frame =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+        std::max<size_t>(1, src.im_ids.size());
     for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
       auto& p = mode_poses[mode];
       auto& h = mode_has_pose[mode];
@@ -626,7 +636,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     const std::optional<PoseEstimate> row = make_row(k, poses[k], seconds_of(k, options.mode));
     if (!row) continue;
     out.rows.push_back(*row);
-    out.frame_outputs.push_back({k, cameras[k], poses[k].first, poses[k].second, row->cam_from_obj});
+    out.frame_outputs.push_back(
+        {k, cameras[k], poses[k].first, poses[k].second, row->cam_from_obj});
   }
   out.bbox = object.bbox;
   out.diameter_m = object.diameter_m;
@@ -690,7 +701,8 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (options.model_cache_dir) fs::create_directories(*options.model_cache_dir);
 
   // Threads go to whole tracks first; what is left works inside each frame (over candidates).
-  const int track_threads = std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
+  const int track_threads =
+      std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
   TrackJobOptions job = options;
   job.tracker.frame.num_threads = std::max(1, options.threads / track_threads);
 
@@ -753,7 +765,8 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     rows.insert(rows.end(), outputs[i].rows.begin(), outputs[i].rows.end());
     summary.bad_frames.insert(summary.bad_frames.end(), outputs[i].bad_frames.begin(),
                               outputs[i].bad_frames.end());
-    diagnostics.push_back({{"scene_id", sources[i].scene_id}, {"obj_id", sources[i].obj_id},
+    diagnostics.push_back({{"scene_id", sources[i].scene_id},
+                           {"obj_id", sources[i].obj_id},
                            {"frames", outputs[i].diagnostics}});
   }
   // One time per image (BOP convention) and (scene, image, object) order, for each output.
@@ -768,9 +781,9 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   };
   summary.rows = finish_rows(std::move(rows));
   if (options.all_modes && !options.framewise) {
-    for (const auto& [mode, name] : {std::pair{OutputMode::kCausal, "causal"},
-                                     std::pair{OutputMode::kSmooth, "smooth"},
-                                     std::pair{OutputMode::kViterbi, "viterbi"}}) {
+    for (const auto& [mode, name] :
+         {std::pair{OutputMode::kCausal, "causal"}, std::pair{OutputMode::kSmooth, "smooth"},
+          std::pair{OutputMode::kViterbi, "viterbi"}}) {
       std::vector<PoseEstimate> mode_rows;
       for (TrackOutput& o : outputs) {
         mode_rows.insert(mode_rows.end(), o.mode_rows[mode].begin(), o.mode_rows[mode].end());

@@ -33,16 +33,16 @@ struct BadFrame {
 
 // Everything `grcpose track` needs; filled by the CLI (and by the demo).
 struct TrackJobOptions {
-  std::filesystem::path dataset;            // BOP folder or YCBInEOAT sequence folder
+  std::filesystem::path dataset;  // BOP folder or YCBInEOAT sequence folder
   std::string split = "test";
-  std::vector<std::string> scenes;          // ids, or "all"
+  std::vector<std::string> scenes;  // ids, or "all"
   std::optional<int> obj_id;
   std::optional<std::filesystem::path> mesh;           // default: the dataset model (metric CAD)
   std::optional<std::filesystem::path> mesh_to_model;  // JSON similarity, x_model = s R x_mesh + t
   DepthKind depth = DepthKind::kMeasured;
-  std::string depth_dir;                    // default: "depth" (measured) / "depth_proxy" (proxy)
-  std::optional<std::filesystem::path> masks_dir;      // {im:06d}_{obj:06d}.png
-  std::optional<std::filesystem::path> features_dir;   // per-frame .npy descriptor maps
+  std::string depth_dir;  // default: "depth" (measured) / "depth_proxy" (proxy)
+  std::optional<std::filesystem::path> masks_dir;              // {im:06d}_{obj:06d}.png
+  std::optional<std::filesystem::path> features_dir;           // per-frame .npy descriptor maps
   std::optional<std::filesystem::path> template_features_dir;  // .npy maps of the template views
   OutputMode mode = OutputMode::kCausal;
   bool framewise = false;

@@ -35,8 +35,8 @@ constexpr int kMotionHeadline = 2;
 struct EvalObject {
   fs::path model_path;
   std::shared_ptr<const VsdModel> vsd_model;  // models_eval mesh (vertices in mm) for VSD
-  std::vector<Vec3> points_mm;  // its vertices (float32 values as in the PLY)
-  double diameter_mm = 0.0;     // models_info diameter, not recomputed
+  std::vector<Vec3> points_mm;                // its vertices (float32 values as in the PLY)
+  double diameter_mm = 0.0;                   // models_info diameter, not recomputed
   std::vector<SymmetryTransform> symmetries;
   bool symmetric = false;  // declared in models_info (ADD-S for ADD-0.1d)
   std::shared_ptr<const ModelPointIndex> point_index;  // over points_mm, shared by estimates
@@ -90,9 +90,8 @@ void ProcessImage(ImageTask& task, const std::map<int, EvalObject>& objects, boo
     std::vector<std::unique_ptr<EstimatePoseErrors>> per_est(ne);
     for (int e = 0; e < ne; ++e) {
       const PoseMm& est = target.est_poses[e];
-      per_est[e] =
-          std::make_unique<EstimatePoseErrors>(est, obj.points_mm, obj.diameter_mm, obj.symmetries,
-                                               obj.point_index.get());
+      per_est[e] = std::make_unique<EstimatePoseErrors>(est, obj.points_mm, obj.diameter_mm,
+                                                        obj.symmetries, obj.point_index.get());
       std::optional<RenderedDistance> est_dist;
       for (int g = 0; g < ng; ++g) {
         const PoseMm& gt = target.gt_poses[g];

@@ -5,19 +5,17 @@
 #include <limits>
 #include <nanoflann.hpp>
 #include <numbers>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <utility>
-#include <opencv2/imgproc.hpp>
-
-#include "grcpose/render/rasterizer.h"
 
 #include "grcpose/eval/numeric.h"
+#include "grcpose/render/rasterizer.h"
 
 namespace grcpose {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
 
 // np.linalg.norm of a 3-vector: sqrt of the sum of squares, left to right.
 double Norm3(double x, double y, double z) { return std::sqrt(x * x + y * y + z * z); }
@@ -211,7 +209,9 @@ struct EstimatePoseErrors::Index : NearestIndex {
 
 struct ModelPointIndex::Impl {
   explicit Impl(std::vector<Vec3> p)
-      : pts(std::move(p)), cloud{&pts}, tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(24)) {}
+      : pts(std::move(p)),
+        cloud{&pts},
+        tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(24)) {}
   std::vector<Vec3> pts;
   PointCloud cloud;
   KdTree tree;

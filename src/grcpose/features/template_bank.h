@@ -14,8 +14,8 @@
 namespace grcpose {
 
 struct TemplateBankOptions {
-  int icosphere_subdivisions = 2;       // 2 -> 162 viewpoints
-  int render_size_px = 256;             // square template image
+  int icosphere_subdivisions = 2;  // 2 -> 162 viewpoints
+  int render_size_px = 256;        // square template image
   // Canonical camera distance z0 from the object centre, in object diameters d_o: a tabletop-like
   // perspective. The focal length is then chosen so the bounding sphere spans fill_fraction of
   // the image; the extractor takes its own 1.35x mask-centred crop from there.
@@ -26,12 +26,12 @@ struct TemplateBankOptions {
   // absolute value because generated meshes are not always consistently oriented).
   double visibility_depth_tolerance = 0.01;
   double min_facing_cosine = 0.15;
-  int silhouette_size_px = 128;         // normalised silhouette side
-  double silhouette_extent = 1.6;       // half-width of the normalised silhouette, in sqrt(area)
-  int layout_sectors = 12;              // angular sectors of the descriptor layout
-  double layout_ring_split = 0.4;       // inner/outer ring boundary, in sqrt(area) (disk: equal areas)
-  bool keep_view_descriptors = false;   // keep each view's DenseDescriptors (memory heavy)
-  int num_threads = 1;                  // views rendered and described in parallel (same bank)
+  int silhouette_size_px = 128;    // normalised silhouette side
+  double silhouette_extent = 1.6;  // half-width of the normalised silhouette, in sqrt(area)
+  int layout_sectors = 12;         // angular sectors of the descriptor layout
+  double layout_ring_split = 0.4;  // inner/outer ring boundary, in sqrt(area) (disk: equal areas)
+  bool keep_view_descriptors = false;  // keep each view's DenseDescriptors (memory heavy)
+  int num_threads = 1;                 // views rendered and described in parallel (same bank)
   RenderOptions render;
   std::string Validate() const;
 };
@@ -41,13 +41,13 @@ struct TemplateBankOptions {
 struct TemplateView {
   Sim3d cam_from_obj;
   Vec3 camera_dir_in_obj = Vec3::UnitZ();  // unit, from c_o towards the camera
-  SilhouetteFrame silhouette_frame;       // in the template camera's own (unrotated) axes
+  SilhouetteFrame silhouette_frame;        // in the template camera's own (unrotated) axes
   NormalizedSilhouette silhouette;
-  cv::Rect bbox_px;                       // silhouette bounding box at the canonical distance
-  double visible_depth_offset_m = 0.0;    // z0 minus the median rendered depth of the visible surface
-  std::vector<float> global_descriptor;   // L2-normalised mean of the cells inside the mask
+  cv::Rect bbox_px;                     // silhouette bounding box at the canonical distance
+  double visible_depth_offset_m = 0.0;  // z0 minus the median rendered depth of the visible surface
+  std::vector<float> global_descriptor;  // L2-normalised mean of the cells inside the mask
   DescriptorLayout layout;
-  DenseDescriptors descriptors;           // only with keep_view_descriptors
+  DenseDescriptors descriptors;  // only with keep_view_descriptors
 };
 
 // The template bank of paper §3.2 / App. A: the object rendered from icosphere viewpoints, with
@@ -64,7 +64,7 @@ class TemplateBank {
                             const TemplateBankOptions& options = {});
 
   const TemplateBankOptions& options() const { return options_; }
-  const PinholeCamera& camera() const { return camera_; }  // the templates' camera
+  const PinholeCamera& camera() const { return camera_; }                // the templates' camera
   double canonical_distance_m() const { return canonical_distance_m_; }  // z0
   // c_o, the look-at point: the object's bounding-box centre in the object frame.
   const Vec3& object_centre() const { return object_centre_; }

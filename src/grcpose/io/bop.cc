@@ -71,14 +71,16 @@ class JsonReader {
 
   std::vector<double> Numbers(const json& v, size_t n, const std::string& name,
                               const std::string& where) const {
-    if (!v.is_array()) Fail(where, name + " must be an array of " + std::to_string(n) +
-                                       " numbers, got " + Describe(v));
+    if (!v.is_array())
+      Fail(where,
+           name + " must be an array of " + std::to_string(n) + " numbers, got " + Describe(v));
     if (v.size() != n) {
-      Fail(where, name + " must have " + std::to_string(n) + " numbers, got " +
-                      std::to_string(v.size()));
+      Fail(where,
+           name + " must have " + std::to_string(n) + " numbers, got " + std::to_string(v.size()));
     }
     std::vector<double> out(n);
-    for (size_t i = 0; i < n; ++i) out[i] = Number(v[i], name + "[" + std::to_string(i) + "]", where);
+    for (size_t i = 0; i < n; ++i)
+      out[i] = Number(v[i], name + "[" + std::to_string(i) + "]", where);
     return out;
   }
 
@@ -150,8 +152,8 @@ class JsonWriter {
   ordered_json Rotation(const Mat3& r, const std::string& name, const std::string& where) const {
     const std::string why = CheckRotation(r);
     if (!why.empty()) Fail(where, name + " " + why);
-    const double e[9] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2),
-                         r(2, 0), r(2, 1), r(2, 2)};
+    const double e[9] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1),
+                         r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
     return Numbers(e, 9, name, where);
   }
 
@@ -228,8 +230,8 @@ void WriteSceneCamera(const SceneCameras& cameras, const fs::path& path) {
     }
     ordered_json cam = ordered_json::object();
     const Mat3& k = c.K;
-    const double e[9] = {k(0, 0), k(0, 1), k(0, 2), k(1, 0), k(1, 1), k(1, 2),
-                         k(2, 0), k(2, 1), k(2, 2)};
+    const double e[9] = {k(0, 0), k(0, 1), k(0, 2), k(1, 0), k(1, 1),
+                         k(1, 2), k(2, 0), k(2, 1), k(2, 2)};
     cam["cam_K"] = w.Numbers(e, 9, "cam_K", where);
     if (c.cam_from_world) {
       w.RequireUnitScale(*c.cam_from_world, "cam_from_world", where);
@@ -291,36 +293,36 @@ SceneGtInfo ReadSceneGtInfo(const fs::path& path) {
   const JsonReader r(path);
   const json root = ReadJsonFile(path);
   SceneGtInfo info;
-  r.ForEachId(root, "im_id", "GT info lists", &info, [&](const json& list,
-                                                          const std::string& where) {
-    if (!list.is_array()) r.Fail(where, "expected a list of GT info, got " + Describe(list));
-    std::vector<BopGtInfo> out;
-    for (size_t i = 0; i < list.size(); ++i) {
-      const std::string at = where + ", gt " + std::to_string(i);
-      const json& g = list[i];
-      r.ExpectObject(g, at, "GT info");
-      BopGtInfo gi;
-      for (const auto& [name, box] : {std::pair<const char*, std::array<int, 4>*>{
-                                          "bbox_obj", &gi.bbox_obj},
-                                      {"bbox_visib", &gi.bbox_visib}}) {
-        const json& b = r.Member(g, name, at);
-        if (!b.is_array() || b.size() != 4) {
-          r.Fail(at, std::string(name) + " must be an array of 4 integers, got " + Describe(b));
+  r.ForEachId(
+      root, "im_id", "GT info lists", &info, [&](const json& list, const std::string& where) {
+        if (!list.is_array()) r.Fail(where, "expected a list of GT info, got " + Describe(list));
+        std::vector<BopGtInfo> out;
+        for (size_t i = 0; i < list.size(); ++i) {
+          const std::string at = where + ", gt " + std::to_string(i);
+          const json& g = list[i];
+          r.ExpectObject(g, at, "GT info");
+          BopGtInfo gi;
+          for (const auto& [name, box] :
+               {std::pair<const char*, std::array<int, 4>*>{"bbox_obj", &gi.bbox_obj},
+                {"bbox_visib", &gi.bbox_visib}}) {
+            const json& b = r.Member(g, name, at);
+            if (!b.is_array() || b.size() != 4) {
+              r.Fail(at, std::string(name) + " must be an array of 4 integers, got " + Describe(b));
+            }
+            for (size_t c = 0; c < 4; ++c) {
+              (*box)[c] = r.Int(b[c], std::string(name) + "[" + std::to_string(c) + "]", at,
+                                std::numeric_limits<int>::min());
+            }
+          }
+          gi.px_count_all = r.Int(r.Member(g, "px_count_all", at), "px_count_all", at, 0);
+          gi.px_count_valid = r.Int(r.Member(g, "px_count_valid", at), "px_count_valid", at, 0);
+          gi.px_count_visib = r.Int(r.Member(g, "px_count_visib", at), "px_count_visib", at, 0);
+          gi.visib_fract = r.Number(r.Member(g, "visib_fract", at), "visib_fract", at);
+          if (gi.visib_fract < 0 || gi.visib_fract > 1) r.Fail(at, "visib_fract must be in [0, 1]");
+          out.push_back(gi);
         }
-        for (size_t c = 0; c < 4; ++c) {
-          (*box)[c] = r.Int(b[c], std::string(name) + "[" + std::to_string(c) + "]", at,
-                            std::numeric_limits<int>::min());
-        }
-      }
-      gi.px_count_all = r.Int(r.Member(g, "px_count_all", at), "px_count_all", at, 0);
-      gi.px_count_valid = r.Int(r.Member(g, "px_count_valid", at), "px_count_valid", at, 0);
-      gi.px_count_visib = r.Int(r.Member(g, "px_count_visib", at), "px_count_visib", at, 0);
-      gi.visib_fract = r.Number(r.Member(g, "visib_fract", at), "visib_fract", at);
-      if (gi.visib_fract < 0 || gi.visib_fract > 1) r.Fail(at, "visib_fract must be in [0, 1]");
-      out.push_back(gi);
-    }
-    return out;
-  });
+        return out;
+      });
   return info;
 }
 

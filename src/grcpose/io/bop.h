@@ -19,8 +19,8 @@ namespace grcpose {
 
 struct BopCamera {
   Mat3 K = Mat3::Identity();
-  double depth_scale = 1.0;               // depth in mm = png value * depth_scale
-  std::optional<Sim3d> cam_from_world;    // cam_R_w2c / cam_t_w2c (t converted to metres)
+  double depth_scale = 1.0;             // depth in mm = png value * depth_scale
+  std::optional<Sim3d> cam_from_world;  // cam_R_w2c / cam_t_w2c (t converted to metres)
 };
 using SceneCameras = std::map<int, BopCamera>;  // im_id -> camera
 
@@ -31,7 +31,7 @@ struct BopGtInstance {
 using SceneGt = std::map<int, std::vector<BopGtInstance>>;  // im_id -> instances (gt_id = index)
 
 struct BopGtInfo {
-  std::array<int, 4> bbox_obj{-1, -1, -1, -1};    // x, y, w, h (pixels)
+  std::array<int, 4> bbox_obj{-1, -1, -1, -1};  // x, y, w, h (pixels)
   std::array<int, 4> bbox_visib{-1, -1, -1, -1};
   int px_count_all = 0, px_count_valid = 0, px_count_visib = 0;
   double visib_fract = 0.0;
@@ -47,7 +47,9 @@ struct ModelInfo {
   Vec3 min_m = Vec3::Zero(), size_m = Vec3::Zero();
   std::vector<Sim3d> symmetries_discrete;  // 4x4 rigid transforms, t in metres
   std::vector<ContinuousSymmetry> symmetries_continuous;
-  bool IsSymmetric() const { return !symmetries_discrete.empty() || !symmetries_continuous.empty(); }
+  bool IsSymmetric() const {
+    return !symmetries_discrete.empty() || !symmetries_continuous.empty();
+  }
 };
 using ModelsInfo = std::map<int, ModelInfo>;  // obj_id -> info
 
@@ -59,7 +61,7 @@ struct TestTarget {
 struct PoseEstimate {
   int scene_id = 0, im_id = 0, obj_id = 0;
   double score = 0.0;
-  Sim3d cam_from_obj;   // metres; scale 1 when written
+  Sim3d cam_from_obj;  // metres; scale 1 when written
   double time_s = -1.0;
 };
 
@@ -100,7 +102,8 @@ struct BopPaths {
   std::filesystem::path SceneCameraPath(int scene_id) const;  // scene_camera.json
   std::filesystem::path SceneGtPath(int scene_id) const;      // scene_gt.json
   std::filesystem::path SceneGtInfoPath(int scene_id) const;  // scene_gt_info.json
-  std::filesystem::path RgbPath(int scene_id, int im_id) const;   // rgb/{im:06d}.png (or .jpg if present)
+  std::filesystem::path RgbPath(int scene_id,
+                                int im_id) const;  // rgb/{im:06d}.png (or .jpg if present)
   std::filesystem::path DepthPath(int scene_id, int im_id, const std::string& dir = "depth") const;
   std::filesystem::path MaskPath(int scene_id, int im_id, int gt_id) const;       // mask/
   std::filesystem::path MaskVisibPath(int scene_id, int im_id, int gt_id) const;  // mask_visib/

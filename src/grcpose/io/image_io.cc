@@ -81,8 +81,7 @@ cv::Mat Decode(const fs::path& path, const std::string& bytes, int flags) {
   if (!why.empty()) throw InputError(path, why);
   cv::Mat image;
   try {
-    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U,
-                         const_cast<char*>(bytes.data()));
+    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
     image = cv::imdecode(buffer, flags | cv::IMREAD_IGNORE_ORIENTATION);
   } catch (const cv::Exception& e) {
     throw InputError(path, std::string(kCorrupt) + ": " + e.what());
@@ -96,9 +95,8 @@ cv::Mat Decode(const fs::path& path, const std::string& bytes, int flags) {
 void CheckSize(const fs::path& path, const cv::Mat& image, cv::Size expected) {
   if (expected.width <= 0 && expected.height <= 0) return;
   if (image.cols != expected.width || image.rows != expected.height) {
-    throw InputError(path, "size " + std::to_string(image.cols) + "x" +
-                               std::to_string(image.rows) + " does not match expected " +
-                               std::to_string(expected.width) + "x" +
+    throw InputError(path, "size " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                               " does not match expected " + std::to_string(expected.width) + "x" +
                                std::to_string(expected.height));
   }
 }
@@ -206,15 +204,16 @@ void WriteDepthImage(const cv::Mat& depth_m, double depth_scale_mm, const fs::pa
     throw InputError(path, "depth_scale must be finite and > 0");
   }
   std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   if (ext != ".png") throw InputError(path, "depth images are written as 16-bit PNG (.png)");
   // value = round(z * 1000 / depth_scale), clamped to uint16; no reading (<= 0, NaN, inf) -> 0.
   cv::Mat raw(depth_m.size(), CV_16U);
   for (int y = 0; y < depth_m.rows; ++y) {
     uint16_t* out = raw.ptr<uint16_t>(y);
     for (int x = 0; x < depth_m.cols; ++x) {
-      const double z = depth_m.depth() == CV_32F ? depth_m.at<float>(y, x)
-                                                 : depth_m.at<double>(y, x);
+      const double z =
+          depth_m.depth() == CV_32F ? depth_m.at<float>(y, x) : depth_m.at<double>(y, x);
       if (!std::isfinite(z) || z <= 0) {
         out[x] = 0;
         continue;

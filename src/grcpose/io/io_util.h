@@ -3,8 +3,8 @@
 // Helpers shared by the io/ readers and writers (not part of the public API).
 
 #include <filesystem>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>

@@ -227,7 +227,8 @@ NpyArray ParseNpy(std::string_view bytes, const fs::path& path) {
     header_start = 10;
   } else if (major == 2 && minor == 0) {
     if (bytes.size() < 12) throw InputError(path, "truncated .npy header");
-    for (int i = 3; i >= 0; --i) header_len = (header_len << 8) | static_cast<unsigned char>(bytes[8 + i]);
+    for (int i = 3; i >= 0; --i)
+      header_len = (header_len << 8) | static_cast<unsigned char>(bytes[8 + i]);
     header_start = 12;
   } else {
     throw InputError(path, "unsupported .npy version " + std::to_string(major) + "." +
@@ -283,9 +284,8 @@ void WriteNpy(const NpyArray& array, const fs::path& path) {
                                " bytes, which does not match shape " + ShapeText(array.shape));
   }
   const std::string descr = array.dtype == "u1" ? "|u1" : "<" + array.dtype;
-  std::string dict =
-      "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + ShapeText(array.shape) +
-      ", }";
+  std::string dict = "{'descr': '" + descr +
+                     "', 'fortran_order': False, 'shape': " + ShapeText(array.shape) + ", }";
   // Version 1.0 unless the header does not fit its 16-bit length field.
   const bool v2 = dict.size() + 1 + 10 > 65535;
   const size_t prefix = v2 ? 12 : 10;

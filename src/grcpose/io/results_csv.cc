@@ -124,8 +124,7 @@ std::vector<PoseEstimate> ParseResultsCsv(std::string_view text, const fs::path&
     const std::vector<double> tv = r.Numbers(fields[5], 3, "t");
     e.cam_from_obj.translation = Vec3(MmToM(tv[0]), MmToM(tv[1]), MmToM(tv[2]));
     e.time_s = r.Number(fields[6], "time");
-    const auto [it, inserted] =
-        time_of_image.try_emplace({e.scene_id, e.im_id}, e.time_s, line_no);
+    const auto [it, inserted] = time_of_image.try_emplace({e.scene_id, e.im_id}, e.time_s, line_no);
     if (!inserted && std::abs(it->second.first - e.time_s) > kTimeTolerance) {
       r.Fail("time " + FormatDouble(e.time_s) + " differs from time " +
              FormatDouble(it->second.first) + " on line " + std::to_string(it->second.second) +
@@ -157,8 +156,7 @@ void WriteResultsCsv(const std::vector<PoseEstimate>& estimates, const fs::path&
       if (!inserted && std::abs(it->second - e.time_s) > kTimeTolerance) {
         fail("time differs from an earlier estimate of the same image");
       }
-      out << e.scene_id << ',' << e.im_id << ',' << e.obj_id << ',' << FormatDouble(e.score)
-          << ',';
+      out << e.scene_id << ',' << e.im_id << ',' << e.obj_id << ',' << FormatDouble(e.score) << ',';
       const Mat3& r = e.cam_from_obj.rotation;
       for (int k = 0; k < 9; ++k) out << (k ? " " : "") << FormatDouble(r(k / 3, k % 3));
       out << ',';

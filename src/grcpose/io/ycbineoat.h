@@ -19,14 +19,16 @@ struct YcbInEoatSequence {
   std::vector<std::string> frame_ids;  // file stems, sorted
   std::filesystem::path RgbPath(size_t i) const;
   std::filesystem::path DepthPath(size_t i) const;  // may not exist
-  std::filesystem::path MaskPath(size_t i) const;   // may not exist (masks/ holds the first frame only in some sequences)
+  std::filesystem::path MaskPath(
+      size_t i) const;  // may not exist (masks/ holds the first frame only in some sequences)
   std::optional<Sim3d> ReadAnnotatedPose(size_t i) const;  // nullopt when the file is absent
 };
 
 // True when root looks like a YCBInEOAT sequence (has rgb/ and cam_K.txt).
 bool IsYcbInEoatFolder(const std::filesystem::path& root);
-YcbInEoatSequence OpenYcbInEoat(const std::filesystem::path& root);  // InputError on malformed K, no frames
-Mat4 ReadMatrix4Txt(const std::filesystem::path& path);                  // 16 numbers
+YcbInEoatSequence OpenYcbInEoat(
+    const std::filesystem::path& root);                  // InputError on malformed K, no frames
+Mat4 ReadMatrix4Txt(const std::filesystem::path& path);  // 16 numbers
 Mat4 ParseMatrix4Txt(std::string_view text, const std::filesystem::path& path);  // in memory
 void WriteMatrix4Txt(const Mat4& m, const std::filesystem::path& path);
 

@@ -24,8 +24,8 @@ namespace {
 
 // One placed instance of an assimp sub-mesh, in the file's root frame.
 struct Part {
-  Mesh mesh;             // vertices, faces, normals, colours and UVs of this part only
-  int texture_id = -1;   // into the loader's texture list, -1 when the material has none
+  Mesh mesh;            // vertices, faces, normals, colours and UVs of this part only
+  int texture_id = -1;  // into the loader's texture list, -1 when the material has none
   bool has_material_color = false;
   Eigen::Vector3f material_color = Eigen::Vector3f::Constant(0.5f);
 };

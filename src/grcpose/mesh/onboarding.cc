@@ -101,7 +101,8 @@ Sim3d ReadSimilarityJson(const std::filesystem::path& path) {
   const std::vector<double> r = ReadNumbers(root, path, "rotation", 9);
   Mat3 rotation;
   rotation << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];  // row-major
-  const double deviation = (rotation.transpose() * rotation - Mat3::Identity()).cwiseAbs().maxCoeff();
+  const double deviation =
+      (rotation.transpose() * rotation - Mat3::Identity()).cwiseAbs().maxCoeff();
   if (deviation > kOrthonormalTolerance) {
     throw InputError(path, "key 'rotation' is not orthonormal (|R^T R - I| = " +
                                std::to_string(deviation) + ")");

@@ -26,11 +26,11 @@ enum class Type { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFl
 
 bool ParseType(std::string_view name, Type& type) {
   static constexpr std::pair<std::string_view, Type> kNames[] = {
-      {"char", Type::kInt8},     {"int8", Type::kInt8},       {"uchar", Type::kUint8},
-      {"uint8", Type::kUint8},   {"short", Type::kInt16},     {"int16", Type::kInt16},
-      {"ushort", Type::kUint16}, {"uint16", Type::kUint16},   {"int", Type::kInt32},
-      {"int32", Type::kInt32},   {"uint", Type::kUint32},     {"uint32", Type::kUint32},
-      {"float", Type::kFloat32}, {"float32", Type::kFloat32}, {"double", Type::kFloat64},
+      {"char", Type::kInt8},      {"int8", Type::kInt8},       {"uchar", Type::kUint8},
+      {"uint8", Type::kUint8},    {"short", Type::kInt16},     {"int16", Type::kInt16},
+      {"ushort", Type::kUint16},  {"uint16", Type::kUint16},   {"int", Type::kInt32},
+      {"int32", Type::kInt32},    {"uint", Type::kUint32},     {"uint32", Type::kUint32},
+      {"float", Type::kFloat32},  {"float32", Type::kFloat32}, {"double", Type::kFloat64},
       {"float64", Type::kFloat64}};
   for (const auto& [n, t] : kNames) {
     if (n == name) {
@@ -109,14 +109,22 @@ class BodyReader {
       for (int i = 0; i < size / 2; ++i) std::swap(bytes[i], bytes[size - 1 - i]);
     }
     switch (type) {
-      case Type::kInt8: return static_cast<double>(static_cast<int8_t>(bytes[0]));
-      case Type::kUint8: return static_cast<double>(bytes[0]);
-      case Type::kInt16: return Decode<int16_t>(bytes);
-      case Type::kUint16: return Decode<uint16_t>(bytes);
-      case Type::kInt32: return Decode<int32_t>(bytes);
-      case Type::kUint32: return Decode<uint32_t>(bytes);
-      case Type::kFloat32: return Decode<float>(bytes);
-      case Type::kFloat64: return Decode<double>(bytes);
+      case Type::kInt8:
+        return static_cast<double>(static_cast<int8_t>(bytes[0]));
+      case Type::kUint8:
+        return static_cast<double>(bytes[0]);
+      case Type::kInt16:
+        return Decode<int16_t>(bytes);
+      case Type::kUint16:
+        return Decode<uint16_t>(bytes);
+      case Type::kInt32:
+        return Decode<int32_t>(bytes);
+      case Type::kUint32:
+        return Decode<uint32_t>(bytes);
+      case Type::kFloat32:
+        return Decode<float>(bytes);
+      case Type::kFloat64:
+        return Decode<double>(bytes);
     }
     return 0.0;
   }
@@ -150,10 +158,10 @@ class BodyReader {
              !std::isspace(static_cast<unsigned char>(body_[token_end]))) {
         ++token_end;
       }
-      throw InputError(path_, std::string("bad number '") +
-                                  std::string(body_.substr(pos_, std::min<size_t>(
-                                                                     token_end - pos_, 32))) +
-                                  "' in ASCII PLY while reading " + what);
+      throw InputError(path_,
+                       std::string("bad number '") +
+                           std::string(body_.substr(pos_, std::min<size_t>(token_end - pos_, 32))) +
+                           "' in ASCII PLY while reading " + what);
     }
     const char* token_end = result.ptr;
     while (token_end < end && !std::isspace(static_cast<unsigned char>(*token_end))) ++token_end;
@@ -171,15 +179,29 @@ class BodyReader {
 enum class Slot { kNone, kX, kY, kZ, kNx, kNy, kNz, kR, kG, kB, kU, kV };
 
 Slot VertexSlot(const std::string& name) {
-  static const std::pair<const char*, Slot> kNames[] = {
-      {"x", Slot::kX},           {"y", Slot::kY},           {"z", Slot::kZ},
-      {"nx", Slot::kNx},         {"ny", Slot::kNy},         {"nz", Slot::kNz},
-      {"red", Slot::kR},         {"green", Slot::kG},       {"blue", Slot::kB},
-      {"r", Slot::kR},           {"g", Slot::kG},           {"b", Slot::kB},
-      {"diffuse_red", Slot::kR}, {"diffuse_green", Slot::kG}, {"diffuse_blue", Slot::kB},
-      {"u", Slot::kU},           {"v", Slot::kV},           {"s", Slot::kU},
-      {"t", Slot::kV},           {"texture_u", Slot::kU},   {"texture_v", Slot::kV},
-      {"texture_s", Slot::kU},   {"texture_t", Slot::kV}};
+  static const std::pair<const char*, Slot> kNames[] = {{"x", Slot::kX},
+                                                        {"y", Slot::kY},
+                                                        {"z", Slot::kZ},
+                                                        {"nx", Slot::kNx},
+                                                        {"ny", Slot::kNy},
+                                                        {"nz", Slot::kNz},
+                                                        {"red", Slot::kR},
+                                                        {"green", Slot::kG},
+                                                        {"blue", Slot::kB},
+                                                        {"r", Slot::kR},
+                                                        {"g", Slot::kG},
+                                                        {"b", Slot::kB},
+                                                        {"diffuse_red", Slot::kR},
+                                                        {"diffuse_green", Slot::kG},
+                                                        {"diffuse_blue", Slot::kB},
+                                                        {"u", Slot::kU},
+                                                        {"v", Slot::kV},
+                                                        {"s", Slot::kU},
+                                                        {"t", Slot::kV},
+                                                        {"texture_u", Slot::kU},
+                                                        {"texture_v", Slot::kV},
+                                                        {"texture_s", Slot::kU},
+                                                        {"texture_t", Slot::kV}};
   for (const auto& [n, slot] : kNames) {
     if (name == n) return slot;
   }
@@ -350,22 +372,41 @@ Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
           }
           const float value = static_cast<float>(reader.Read(p.type, "vertex"));
           switch (slots[k]) {
-            case Slot::kX: mesh.vertices[i].x() = value; break;
-            case Slot::kY: mesh.vertices[i].y() = value; break;
-            case Slot::kZ: mesh.vertices[i].z() = value; break;
-            case Slot::kNx: mesh.vertex_normals[i].x() = value; break;
-            case Slot::kNy: mesh.vertex_normals[i].y() = value; break;
-            case Slot::kNz: mesh.vertex_normals[i].z() = value; break;
-            case Slot::kR: mesh.vertex_colors[i].x() = value / color_scale[k]; break;
-            case Slot::kG: mesh.vertex_colors[i].y() = value / color_scale[k]; break;
-            case Slot::kB: mesh.vertex_colors[i].z() = value / color_scale[k]; break;
+            case Slot::kX:
+              mesh.vertices[i].x() = value;
+              break;
+            case Slot::kY:
+              mesh.vertices[i].y() = value;
+              break;
+            case Slot::kZ:
+              mesh.vertices[i].z() = value;
+              break;
+            case Slot::kNx:
+              mesh.vertex_normals[i].x() = value;
+              break;
+            case Slot::kNy:
+              mesh.vertex_normals[i].y() = value;
+              break;
+            case Slot::kNz:
+              mesh.vertex_normals[i].z() = value;
+              break;
+            case Slot::kR:
+              mesh.vertex_colors[i].x() = value / color_scale[k];
+              break;
+            case Slot::kG:
+              mesh.vertex_colors[i].y() = value / color_scale[k];
+              break;
+            case Slot::kB:
+              mesh.vertex_colors[i].z() = value / color_scale[k];
+              break;
             case Slot::kU:
               if (!mesh.vertex_uvs.empty()) mesh.vertex_uvs[i].x() = value;
               break;
             case Slot::kV:
               if (!mesh.vertex_uvs.empty()) mesh.vertex_uvs[i].y() = value;
               break;
-            case Slot::kNone: break;
+            case Slot::kNone:
+              break;
           }
         }
       }
@@ -397,9 +438,8 @@ Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
           for (int64_t j = 0; j < count; ++j) {
             const double index = reader.Read(p.type, "face");
             // Indices beyond int range stay invalid (-1) for CleanMesh to count.
-            polygon.push_back(index >= -2147483648.0 && index <= 2147483647.0
-                                  ? static_cast<int>(index)
-                                  : -1);
+            polygon.push_back(
+                index >= -2147483648.0 && index <= 2147483647.0 ? static_cast<int>(index) : -1);
           }
           if (static_cast<int>(k) != index_property) continue;
           // Fan triangulation of convex polygons; lines and points (< 3 indices) are no faces.

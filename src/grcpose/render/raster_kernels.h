@@ -75,7 +75,7 @@ inline void TransformAndProjectOne(const VertexProjection& p, const Eigen::Vecto
 // What the rasterizer needs to know about a whole set of projected vertices.
 struct ProjectionSummary {
   double min_z = std::numeric_limits<double>::infinity();  // smallest z, NaN ignored
-  bool any_needs_clipping = false;                          // some screen x == kNeedsClipping
+  bool any_needs_clipping = false;                         // some screen x == kNeedsClipping
 
   void Merge(const ProjectionSummary& other) {
     min_z = other.min_z < min_z ? other.min_z : min_z;
@@ -85,8 +85,8 @@ struct ProjectionSummary {
 
 // Transforms and projects n vertices; out holds 3 n doubles (x, y, z per vertex).
 inline ProjectionSummary TransformAndProjectScalar(const VertexProjection& p,
-                                                   const Eigen::Vector3f* in, size_t n,
-                                                   double* out, ScreenVertex* screen) {
+                                                   const Eigen::Vector3f* in, size_t n, double* out,
+                                                   ScreenVertex* screen) {
   ProjectionSummary summary;
   for (size_t i = 0; i < n; ++i) {
     TransformAndProjectOne(p, in[i], out + 3 * i, screen + i);
@@ -134,9 +134,10 @@ inline ProjectionSummary TransformAndProjectSse2(const VertexProjection& p,
     const __m128d vy = _mm_setr_pd(a.y(), b.y());
     const __m128d vz = _mm_setr_pd(a.z(), b.z());
     const auto row = [&](int r, __m128d t) {
-      return _mm_add_pd(_mm_add_pd(_mm_add_pd(_mm_mul_pd(m[3 * r], vx), _mm_mul_pd(m[3 * r + 1], vy)),
-                                   _mm_mul_pd(m[3 * r + 2], vz)),
-                        t);
+      return _mm_add_pd(
+          _mm_add_pd(_mm_add_pd(_mm_mul_pd(m[3 * r], vx), _mm_mul_pd(m[3 * r + 1], vy)),
+                     _mm_mul_pd(m[3 * r + 2], vz)),
+          t);
     };
     const __m128d x = row(0, tx), y = row(1, ty), z = row(2, tz);
     double* o = out + 3 * i;
@@ -149,13 +150,13 @@ inline ProjectionSummary TransformAndProjectSse2(const VertexProjection& p,
     const __m128d inv_z = _mm_div_pd(one, z);
     const __m128d u = _mm_add_pd(_mm_mul_pd(_mm_mul_pd(fx, x), inv_z), cx);
     const __m128d v = _mm_add_pd(_mm_mul_pd(_mm_mul_pd(fy, y), inv_z), cy);
-    const __m128d usable = _mm_and_pd(
-        _mm_and_pd(_mm_cmpge_pd(z, z_near), _mm_cmple_pd(z, max_finite)),
-        _mm_and_pd(_mm_cmple_pd(_mm_and_pd(u, abs_mask), guard),
-                   _mm_cmple_pd(_mm_and_pd(v, abs_mask), guard)));
+    const __m128d usable =
+        _mm_and_pd(_mm_and_pd(_mm_cmpge_pd(z, z_near), _mm_cmple_pd(z, max_finite)),
+                   _mm_and_pd(_mm_cmple_pd(_mm_and_pd(u, abs_mask), guard),
+                              _mm_cmple_pd(_mm_and_pd(v, abs_mask), guard)));
     const __m128i snapped = _mm_unpacklo_epi32(snap(u), snap(v));  // x0 y0 x1 y1
     all_usable = _mm_and_pd(all_usable, usable);
-    const __m128i keep = _mm_castpd_si128(usable);                 // per vertex: 64-bit lanes
+    const __m128i keep = _mm_castpd_si128(usable);  // per vertex: 64-bit lanes
     _mm_storeu_si128(reinterpret_cast<__m128i*>(screen + i),
                      _mm_or_si128(_mm_and_si128(keep, snapped), _mm_andnot_si128(keep, clipped)));
   }
@@ -215,8 +216,8 @@ inline SmallEdge SmallEdgeOf(const SmallTriangle& t, int k) {
   e.dy = t.y[b] - t.y[a];
   // Top or left edge exactly when (dy, -dx) < (0, 0) lexicographically, i.e. when the int64
   // dy 2^32 - dx is negative (|dx| < 2^31): bias 1 + (key >> 63), without a branch.
-  const int64_t key = static_cast<int64_t>(static_cast<uint64_t>(static_cast<int64_t>(e.dy)) << 32) -
-                      e.dx;
+  const int64_t key =
+      static_cast<int64_t>(static_cast<uint64_t>(static_cast<int64_t>(e.dy)) << 32) - e.dx;
   const int32_t bias = static_cast<int32_t>(1 + (key >> 63));
   e.at_origin = e.dy * t.x[a] - e.dx * t.y[a] - bias;
   return e;
@@ -257,10 +258,11 @@ inline uint32_t SmallCoverageScalar(const SmallTriangle& t) {
   const __m128i start = _mm_or_si128(_mm_and_si128(ax, low16), _mm_slli_epi32(ay, 16));
   const __m128i normal = _mm_or_si128(_mm_and_si128(dy, low16), _mm_slli_epi32(neg_dx, 16));
   // Top or left edge: dy < 0, or dy == 0 and dx > 0 (all ones where so); bias = 1 + that.
-  const __m128i top_left = _mm_or_si128(
-      _mm_cmplt_epi32(dy, zero), _mm_and_si128(_mm_cmpeq_epi32(dy, zero), _mm_cmpgt_epi32(dx, zero)));
-  const __m128i at_origin = _mm_sub_epi32(
-      _mm_sub_epi32(_mm_madd_epi16(start, normal), _mm_set1_epi32(1)), top_left);
+  const __m128i top_left =
+      _mm_or_si128(_mm_cmplt_epi32(dy, zero),
+                   _mm_and_si128(_mm_cmpeq_epi32(dy, zero), _mm_cmpgt_epi32(dx, zero)));
+  const __m128i at_origin =
+      _mm_sub_epi32(_mm_sub_epi32(_mm_madd_epi16(start, normal), _mm_set1_epi32(1)), top_left);
   const __m128i direction = _mm_or_si128(_mm_and_si128(neg_dy, low16), _mm_slli_epi32(dx, 16));
 
   constexpr int16_t s = kSubpixel;

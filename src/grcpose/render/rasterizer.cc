@@ -145,9 +145,9 @@ struct ScreenTriangle {
 // pixel centre for certain: zero area, a culled back face, or an empty box. A front face
 // (counter-clockwise seen from outside) has negative signed area in these y-down coordinates.
 // The orientation comes first: with back faces culled, half of a closed mesh stops there.
-[[gnu::always_inline]] inline bool SetUpTriangle(const DepthTarget& target, int64_t x0,
-                                                 int64_t y0, int64_t x1, int64_t y1, int64_t x2,
-                                                 int64_t y2, ScreenTriangle* tri) {
+[[gnu::always_inline]] inline bool SetUpTriangle(const DepthTarget& target, int64_t x0, int64_t y0,
+                                                 int64_t x1, int64_t y1, int64_t x2, int64_t y2,
+                                                 ScreenTriangle* tri) {
   const int64_t area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
   if (area == 0) return false;
   if (area > 0) {
@@ -273,8 +273,8 @@ void RasterLargeTriangle(const DepthTarget& target, const ScreenTriangle& t,
 
   bool have_plane = false;
   double pa = 0, pb = 0, pc = 0;
-  for (int64_t y = py_lo; y <= py_hi; ++y, row[0] += step_y[0], row[1] += step_y[1],
-               row[2] += step_y[2]) {
+  for (int64_t y = py_lo; y <= py_hi;
+       ++y, row[0] += step_y[0], row[1] += step_y[1], row[2] += step_y[2]) {
     int64_t w0 = row[0], w1 = row[1], w2 = row[2];
     int64_t k_lo = 0, k_hi = row_width;
     if (row_width >= kSpanMinWidth) {
@@ -439,7 +439,7 @@ void RasterClippedFace(const DepthTarget& target, const PinholeCamera& camera, d
 
 struct ItemSetup {
   const Mesh* mesh = nullptr;
-  Mat3 rotation = Mat3::Identity();  // rotates object-frame normals into the camera frame
+  Mat3 rotation = Mat3::Identity();      // rotates object-frame normals into the camera frame
   int64_t face_begin = 0, face_end = 0;  // global face index range
   int64_t vertex_begin = 0;              // offset into the camera-vertex buffer
   uint8_t id = 0;
@@ -510,9 +510,9 @@ cv::Mat TextureAsBgr(const cv::Mat& texture, const std::string& what) {
 struct Scratch {
   std::vector<float> inv_depth;
   std::vector<int32_t> ids;
-  std::vector<Vec3> points;           // camera-frame vertices of all items
-  std::vector<ScreenVertex> screen;   // their snapped projections
-  std::vector<PixelPlane> planes;     // per face: 1/z plane, written when the face covers a pixel
+  std::vector<Vec3> points;          // camera-frame vertices of all items
+  std::vector<ScreenVertex> screen;  // their snapped projections
+  std::vector<PixelPlane> planes;    // per face: 1/z plane, written when the face covers a pixel
   std::vector<CoveredSmallFace> covered_small;  // one item's small faces covering some centre
   std::vector<FaceShading> faces;
   std::vector<uint32_t> face_stamp;  // == stamp: faces[i] is computed for this render
@@ -540,9 +540,7 @@ int64_t FirstFaceWithIndexOutOfRange(const Mesh& mesh) {
   return -1;
 }
 
-inline bool PoseUsable(const Sim3d& pose) {
-  return pose.AllFinite() && pose.scale > 0;
-}
+inline bool PoseUsable(const Sim3d& pose) { return pose.AllFinite() && pose.scale > 0; }
 
 }  // namespace
 
@@ -566,7 +564,8 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   int64_t total_faces = 0, total_vertices = 0;
   for (size_t k = 0; k < items.size(); ++k) {
     const RenderItem& item = items[k];
-    if (item.mesh == nullptr) throw OptionsError("RenderItem " + std::to_string(k) + " has no mesh");
+    if (item.mesh == nullptr)
+      throw OptionsError("RenderItem " + std::to_string(k) + " has no mesh");
     const Mesh& mesh = *item.mesh;
     const std::string what = "render item " + std::to_string(k) + " mesh";
     const size_t nv = mesh.vertices.size();
@@ -657,8 +656,7 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
       const ScreenVertex a = screen[face[0]], b = screen[face[1]], c = screen[face[2]];
       const int32_t id = static_cast<int32_t>(s.face_begin + static_cast<int64_t>(f));
       // (The loop is unswitched on may_clip: most renders need no clipping at all.)
-      if (!may_clip ||
-          (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping)) {
+      if (!may_clip || (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping)) {
         ScreenTriangle triangle;
         if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
         if (IsSmall(triangle)) {
@@ -669,12 +667,12 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
           num_covered_small += covered != 0 ? 1 : 0;
           continue;
         }
-        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &grid,
-                            &planes[f], 0};
+        LazyFacePlane plane{
+            {&points[face[0]], &points[face[1]], &points[face[2]]}, &grid, &planes[f], 0};
         RasterLargeTriangle(target, triangle, plane, id);
       } else {
-        LazyFacePlane plane{{&points[face[0]], &points[face[1]], &points[face[2]]}, &grid,
-                            &planes[f], 0};
+        LazyFacePlane plane{
+            {&points[face[0]], &points[face[1]], &points[face[2]]}, &grid, &planes[f], 0};
         const ScreenVertex* sv[3] = {&screen[face[0]], &screen[face[1]], &screen[face[2]]};
         RasterClippedFace(target, camera, z_near, plane.p, sv, plane, id);
       }

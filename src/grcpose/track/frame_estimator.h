@@ -28,10 +28,10 @@ struct FrameEstimatorOptions {
   MatcherOptions matcher;
   FghSolverOptions solver;
   EmissionOptions emission;
-  int top_k = 64;                        // paper: 64 (generated mesh), 128 (metric CAD)
-  double nms_rotation_rad = 0.17;        // ~10 degrees
-  double nms_translation_rel = 0.1;      // of the diameter
-  double match_ratio = 0.98;             // best / second-best cosine for descriptor matches
+  int top_k = 64;                    // paper: 64 (generated mesh), 128 (metric CAD)
+  double nms_rotation_rad = 0.17;    // ~10 degrees
+  double nms_translation_rel = 0.1;  // of the diameter
+  double match_ratio = 0.98;         // best / second-best cosine for descriptor matches
   // Metric scale: the candidates' scale is fixed to 1 (metric CAD, or the RGB-only lane whose
   // chart already applies the scale prior). Otherwise scale is estimated from scene geometry.
   bool metric_scale = true;
@@ -57,18 +57,18 @@ struct FrameDiagnostics {
   double selected_residual_rel = 0;  // the selected candidate's residual / d
   double inlier_at_01d = 0;          // selected: weighted fraction of correspondences within 0.1 d
   double duplicate_assignment_rate = 0;
-  double residual_3d_rel = 0;        // selected: weighted mean 3D residual / d (depth lanes)
-  double ms_observation = 0, ms_retrieval = 0, ms_geometric = 0, ms_matching = 0,
-         ms_solving = 0, ms_emission = 0, ms_refine = 0;
+  double residual_3d_rel = 0;  // selected: weighted mean 3D residual / d (depth lanes)
+  double ms_observation = 0, ms_retrieval = 0, ms_geometric = 0, ms_matching = 0, ms_solving = 0,
+         ms_emission = 0, ms_refine = 0;
 };
 
 struct FrameEstimate {
   bool visible = false;
-  std::vector<PoseCandidate> candidates;       // retained K rows, in rank order
-  std::vector<CandidateResiduals> residuals;   // per retained row
-  int best = -1;                               // argmax emission
-  double confidence = 0;                       // of the best row, in [0, 1]
-  double metric_diameter_m = 0;                // s * d_o used this frame
+  std::vector<PoseCandidate> candidates;      // retained K rows, in rank order
+  std::vector<CandidateResiduals> residuals;  // per retained row
+  int best = -1;                              // argmax emission
+  double confidence = 0;                      // of the best row, in [0, 1]
+  double metric_diameter_m = 0;               // s * d_o used this frame
   // Per retained row: surface-memory tokens of its correspondences (see SoftCorrespondences).
   std::vector<SoftCorrespondences> correspondences;
   FrameDiagnostics diagnostics;
@@ -101,7 +101,8 @@ class FrameEstimator {
   const TemplateBank& bank_;
   std::vector<Vec3> points_in_obj_, normals_in_obj_;
   Mesh render_mesh_;  // SimplifyForRendering(object.mesh, options.max_render_faces)
-  bool render_mesh_closed_ = false;  // IsClosedOutwardSurface(render_mesh_): emission skips back faces
+  bool render_mesh_closed_ =
+      false;  // IsClosedOutwardSurface(render_mesh_): emission skips back faces
   std::vector<int> slot_of_point_;
 };
 

@@ -157,9 +157,9 @@ MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& re
 }
 
 // The rendered silhouette S of the predicted pose, decided pixel by pixel inside its dilation
-// (by a sixth of its size, a third when `widen`; at least band_px). Depth, where measured, rejects pixels
-// off the rendered surface (occluders in front, background behind) and, outside S, pixels off
-// the object's depth range. Colour P(fg | c) keeps the core of S unless clearly background
+// (by a sixth of its size, a third when `widen`; at least band_px). Depth, where measured, rejects
+// pixels off the rendered surface (occluders in front, background behind) and, outside S, pixels
+// off the object's depth range. Colour P(fg | c) keeps the core of S unless clearly background
 // (>= 0.2), the band along its boundary when object-like (>= 0.5), and pixels outside S when
 // clearly object-coloured (>= 0.65; >= 0.35 with depth agreeing).
 MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,

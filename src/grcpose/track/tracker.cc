@@ -24,8 +24,7 @@ double MsSince(Clock::time_point t0) {
 std::vector<int> TopIndices(const std::vector<double>& values, int k) {
   std::vector<int> order(values.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](int a, int b) { return values[a] > values[b]; });
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return values[a] > values[b]; });
   if (static_cast<int>(order.size()) > k) order.resize(k);
   return order;
 }
@@ -97,7 +96,8 @@ Tracker::Tracker(const TrackerOptions& options, const OnboardedObject& object,
   const int num_slots = std::min<int>(memory_.num_slots(), static_cast<int>(object.samples.size()));
   memory_slots_ = FarthestPointSubsample(object.samples.points, num_slots);
   std::vector<int> slot_of_point(object.samples.size(), -1);
-  for (size_t a = 0; a < memory_slots_.size(); ++a) slot_of_point[memory_slots_[a]] = static_cast<int>(a);
+  for (size_t a = 0; a < memory_slots_.size(); ++a)
+    slot_of_point[memory_slots_[a]] = static_cast<int>(a);
   if (options_.use_memory) estimator_.SetMemorySlots(slot_of_point);
   memory_.Initialize(0);
   if (options_.refine.refine.iterations > 0) {
@@ -303,8 +303,8 @@ StepResult Tracker::Step(const FrameInput& input) {
   t0 = Clock::now();
   Eigen::MatrixXf memory_rows;
   if (options_.use_memory && memory_.num_candidates() > 0 && !prev_log_q_.empty()) {
-    memory_rows = Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(object_.samples.size()),
-                                        extractor_.Dim());
+    memory_rows =
+        Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(object_.samples.size()), extractor_.Dim());
     for (int h = 0; h < memory_.num_candidates() && h < static_cast<int>(prev_log_q_.size()); ++h) {
       const float q = static_cast<float>(std::exp(prev_log_q_[h]));
       if (q < 1e-4f) continue;
@@ -325,7 +325,8 @@ StepResult Tracker::Step(const FrameInput& input) {
   std::vector<double> confidences;
   double observability = 0;
   if (!candidates.empty()) {
-    for (const CandidateResiduals& r : estimate.residuals) confidences.push_back(EmissionConfidence(r));
+    for (const CandidateResiduals& r : estimate.residuals)
+      confidences.push_back(EmissionConfidence(r));
     observability = std::clamp(estimate.residuals[estimate.best].visible_ratio, 0.05, 1.0);
   } else {
     candidates = PropagatedCandidates(propagated, frame.cam_from_world);
@@ -359,7 +360,8 @@ StepResult Tracker::Step(const FrameInput& input) {
 
   // Temporal Bayesian filter (eq. 7 / A4).
   t0 = Clock::now();
-  const double diameter = estimate.metric_diameter_m > 0 ? estimate.metric_diameter_m : diameter_prev;
+  const double diameter =
+      estimate.metric_diameter_m > 0 ? estimate.metric_diameter_m : diameter_prev;
   FrameSlice slice = MakeFrameSlice(candidates, edge, observability, diameter);
   std::vector<double> log_q = filter_.Step(slice);
   result.ms_filter = MsSince(t0);

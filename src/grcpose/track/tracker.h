@@ -86,15 +86,15 @@ struct RefineDiagnostics {
   int propagated_refined = 0, propagated_accepted = 0;
 };
 
-// Sequence-level GRC-Pose (paper §3.3 "Temporal Bayesian filtering", eq. 5 memory, eq. 7 / A4 filter):
-// per frame, relative motion dG_{t-1->t}, H_prop from the previous posterior, the per-frame
-// estimator, the temporal filter and the posterior-gated surface memory.
+// Sequence-level GRC-Pose (paper §3.3 "Temporal Bayesian filtering", eq. 5 memory, eq. 7 / A4
+// filter): per frame, relative motion dG_{t-1->t}, H_prop from the previous posterior, the
+// per-frame estimator, the temporal filter and the posterior-gated surface memory.
 struct TrackerOptions {
   FrameEstimatorOptions frame;
   TemporalFilterOptions filter;
   RelativeMotionOptions motion;
   SurfaceMemoryOptions memory;
-  int num_propagated = 8;          // previous high-posterior candidates moved into H_prop
+  int num_propagated = 8;  // previous high-posterior candidates moved into H_prop
   // Loss handling: after this many consecutive frames below lost_confidence, the filter and the
   // memory reset so that re-acquisition starts from the emission alone.
   double lost_confidence = 0.15;
@@ -110,16 +110,16 @@ struct TrackerOptions {
 
 struct StepResult {
   int frame_index = 0;
-  bool has_pose = false;            // false only before the object was ever seen
-  Sim3d cam_from_obj;               // causal MAP pose
-  double confidence = 0;            // in [0, 1]
-  Sim3d framewise_cam_from_obj;     // argmax emission of this frame alone
+  bool has_pose = false;         // false only before the object was ever seen
+  Sim3d cam_from_obj;            // causal MAP pose
+  double confidence = 0;         // in [0, 1]
+  Sim3d framewise_cam_from_obj;  // argmax emission of this frame alone
   double framewise_confidence = 0;
   bool visible = false;
-  double effective_support = 0;     // H_eff = exp(H(q_t))
-  double posterior_mass = 0;        // q_t(MAP)
-  bool reset = false;               // the filter was reset this frame
-  bool skipped = false;             // no observation was read (SkipFrame): transport only
+  double effective_support = 0;  // H_eff = exp(H(q_t))
+  double posterior_mass = 0;     // q_t(MAP)
+  bool reset = false;            // the filter was reset this frame
+  bool skipped = false;          // no observation was read (SkipFrame): transport only
   MaskSource mask_source = MaskSource::kGiven;
   bool mask_reliable = true;        // false for a searched or unsupported predicted mask
   double mask_support = 1;          // MaskPrediction::support (1 for given masks)
@@ -136,12 +136,12 @@ struct StepResult {
 };
 
 struct SequenceResult {
-  std::vector<StepResult> causal;       // as returned by Step()
-  std::vector<Sim3d> smoothed;          // forward-backward marginal MAP per frame
+  std::vector<StepResult> causal;  // as returned by Step()
+  std::vector<Sim3d> smoothed;     // forward-backward marginal MAP per frame
   std::vector<double> smoothed_confidence;
-  std::vector<Sim3d> viterbi;           // Viterbi path
+  std::vector<Sim3d> viterbi;  // Viterbi path
   std::vector<double> viterbi_confidence;
-  std::vector<char> has_pose;           // per frame, as in causal
+  std::vector<char> has_pose;  // per frame, as in causal
 };
 
 class Tracker {
