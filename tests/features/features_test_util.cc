@@ -72,16 +72,6 @@ cv::Mat RandomTexture(Rng& rng, int width, int height, int cell_px) {
   return big(cv::Rect(cell_px / 2, cell_px / 2, width, height)).clone();
 }
 
-PinholeCamera VgaCamera() {
-  PinholeCamera camera;
-  camera.fx = camera.fy = 600.0;
-  camera.cx = 320.0;
-  camera.cy = 240.0;
-  camera.width = 640;
-  camera.height = 480;
-  return camera;
-}
-
 const Box& SharedBox() {
   static const Box box = [] {
     Box b;

@@ -10,6 +10,7 @@
 #include "grcpose/geometry/camera.h"
 #include "grcpose/mesh/mesh.h"
 #include "grcpose/mesh/onboarding.h"
+#include "testing/testing.h"  // VgaCamera
 
 namespace grcpose::testing {
 
@@ -23,9 +24,6 @@ OnboardedObject OnboardForTest(const Mesh& mesh, int num_points = 512);
 
 // A smooth random colour texture (bilinear upsampling of random cells of `cell_px` pixels).
 cv::Mat RandomTexture(Rng& rng, int width, int height, int cell_px = 8);
-
-// A typical VGA camera (f = 600 px).
-PinholeCamera VgaCamera();
 
 // The textured box MakeTexturedBox(0.12, 0.08, 0.06, 24) onboarded with 512 samples, and the
 // built-in descriptor (cheap, built once per process).

@@ -38,16 +38,6 @@ Mesh MakeColoredBox(const Vec3& half_extent) {
   return mesh;
 }
 
-PinholeCamera VgaCamera() {
-  PinholeCamera camera;
-  camera.fx = camera.fy = 600;
-  camera.cx = 320;
-  camera.cy = 240;
-  camera.width = 640;
-  camera.height = 480;
-  return camera;
-}
-
 Sim3d ObjectPoseInFront() {
   Sim3d pose;
   pose.rotation = So3Exp(Vec3(0.5, -0.7, 0.3));

@@ -9,15 +9,13 @@
 #include "grcpose/geometry/camera.h"
 #include "grcpose/geometry/sim3.h"
 #include "grcpose/mesh/mesh.h"
+#include "testing/testing.h"  // VgaCamera
 
 namespace grcpose::testing {
 
 // A box [-h, h] (per axis) with 4 separate vertices per side, outward faces, and a different
 // vertex colour at each of its 24 vertices (no symmetry in shape or appearance).
 Mesh MakeColoredBox(const Vec3& half_extent);
-
-// 640 x 480, f = 600 px, principal point at the centre.
-PinholeCamera VgaCamera();
 
 // A generic view of an object 0.6 m in front of the camera.
 Sim3d ObjectPoseInFront();

@@ -28,7 +28,9 @@ Vec3 RandomUnitVector(Rng& rng) {
   return v.normalized();
 }
 
-Mat3 RotationOfAngle(Rng& rng, double angle_rad) { return So3Exp(RandomUnitVector(rng) * angle_rad); }
+Mat3 RotationOfAngle(Rng& rng, double angle_rad) {
+  return So3Exp(RandomUnitVector(rng) * angle_rad);
+}
 
 Sim3d RandomSim3(Rng& rng, double max_translation, double min_scale, double max_scale) {
   Sim3d s;
@@ -57,6 +59,16 @@ std::filesystem::path TempDir() {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+PinholeCamera VgaCamera() {
+  PinholeCamera camera;
+  camera.fx = camera.fy = 600.0;
+  camera.cx = 320.0;
+  camera.cy = 240.0;
+  camera.width = 640;
+  camera.height = 480;
+  return camera;
 }
 
 }  // namespace grcpose::testing

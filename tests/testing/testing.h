@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "grcpose/core/rng.h"
+#include "grcpose/geometry/camera.h"
 #include "grcpose/geometry/sim3.h"
 
 namespace grcpose::testing {
@@ -31,6 +32,9 @@ std::filesystem::path SharedDataPath(const std::string& relative);
 
 // A fresh empty directory under the system temp dir, unique per test.
 std::filesystem::path TempDir();
+
+// 640 x 480, f = 600 px, principal point at the centre.
+PinholeCamera VgaCamera();
 
 // Matches a Sim3d within rotation (degrees), translation and relative scale tolerances.
 MATCHER_P4(Sim3Near, expected, rot_deg, trans, scale_tol,
