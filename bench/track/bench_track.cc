@@ -70,7 +70,12 @@ void BM_FrameEstimateK64(benchmark::State& state) {
     const FrameDiagnostics& d = estimate.diagnostics;
     sum.ms_observation += d.ms_observation;
     sum.ms_retrieval += d.ms_retrieval;
+    sum.ms_frame_setup += d.ms_frame_setup;
     sum.ms_geometric += d.ms_geometric;
+    sum.ms_pool += d.ms_pool;
+    sum.ms_parents += d.ms_parents;
+    sum.ms_dedup += d.ms_dedup;
+    sum.ms_evidence += d.ms_evidence;
     sum.ms_matching += d.ms_matching;
     sum.ms_solving += d.ms_solving;
     sum.ms_emission += d.ms_emission;
@@ -80,7 +85,12 @@ void BM_FrameEstimateK64(benchmark::State& state) {
   state.counters["descr_ms"] = ms_descriptors / n;
   state.counters["obs_ms"] = sum.ms_observation / n;
   state.counters["retr_ms"] = sum.ms_retrieval / n;
+  state.counters["setup_ms"] = sum.ms_frame_setup / n;
   state.counters["geom_ms"] = sum.ms_geometric / n;
+  state.counters["pool_ms"] = sum.ms_pool / n;
+  state.counters["parents_ms"] = sum.ms_parents / n;
+  state.counters["dedup_ms"] = sum.ms_dedup / n;
+  state.counters["evid_ms"] = sum.ms_evidence / n;
   // Matching, solving and emission are summed over workers (CPU time, not wall time).
   state.counters["match_ms"] = sum.ms_matching / n;
   state.counters["solve_ms"] = sum.ms_solving / n;

@@ -312,6 +312,41 @@ TEST_P(TrackerTest, ZeroRefineIterationsReproduceTheUnrefinedTracker) {
   }
 }
 
+// Every parallel stage of Step() (refinement of H_prop and of the leading rows, the frame
+// estimate, the memory update) writes only its own slots: the poses, confidences and bank do
+// not depend on the number of threads. Frame 3 has no mask (a predicted one).
+TEST_P(TrackerTest, ResultsDoNotDependOnTheThreadCount) {
+  const PinholeCamera camera = testing::TestCamera();
+  auto run = [&](int threads) {
+    TrackerOptions options;
+    options.frame.top_k = 16;
+    options.frame.num_threads = threads;
+    options.refine.refine.iterations = 4;
+    options.refine.candidates = 3;
+    options.refine.propagated = 3;
+    Tracker tracker(options, object_, bank_, extractor_);
+    std::vector<std::pair<Sim3d, double>> out;
+    for (int t = 0; t < 5; ++t) {
+      FrameInput frame = testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam());
+      if (t == 3) frame.mask.release();
+      const StepResult s = tracker.Step(frame);
+      out.emplace_back(s.cam_from_obj, s.confidence);
+    }
+    const SequenceResult seq = tracker.Finish();
+    for (size_t t = 0; t < seq.smoothed.size(); ++t) {
+      out.emplace_back(seq.smoothed[t], seq.smoothed_confidence[t]);
+      out.emplace_back(seq.viterbi[t], seq.viterbi_confidence[t]);
+    }
+    return out;
+  };
+  const auto one = run(1), three = run(3);
+  ASSERT_EQ(one.size(), three.size());
+  for (size_t i = 0; i < one.size(); ++i) {
+    EXPECT_EQ(one[i].first.ToMatrix(), three[i].first.ToMatrix()) << i;  // bit-identical
+    EXPECT_EQ(one[i].second, three[i].second) << i;
+  }
+}
+
 // Proxy depth: no refinement unless with_proxy_depth (the lane default, by measurement).
 TEST_F(TrackerTest, ProxyDepthFramesAreRefinedOnlyWhenAskedTo) {
   const PinholeCamera camera = testing::TestCamera();

@@ -6,167 +6,210 @@
 
 namespace grcpose::app {
 
-void AddTrackCommand(CLI::App& app) {
-  auto options = std::make_shared<TrackJobOptions>();
-  auto depth = std::make_shared<std::string>("measured");
-  auto mode = std::make_shared<std::string>("causal");
-  auto top_k = std::make_shared<int>(0);
-  CLI::App* cmd = app.add_subcommand("track", "Track objects through a BOP or YCBInEOAT sequence");
-  cmd->add_option("--dataset", options->dataset, "BOP dataset folder or YCBInEOAT sequence folder")
+namespace {
+
+// The command-line words the callback turns into TrackJobOptions enums.
+struct TrackChoices {
+  std::string depth = "measured";
+  std::string mode = "causal";
+  int top_k = 0;
+  std::string refine_output;
+  std::string masks_mode = "auto";
+  std::string on_bad_frame = "skip";
+};
+
+// Dataset, scene, object, mesh, depth, mask and feature inputs.
+void AddInputOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
+  cmd->add_option("--dataset", options.dataset, "BOP dataset folder or YCBInEOAT sequence folder")
       ->required();
-  cmd->add_option("--scene", options->scenes, "Scene id (repeatable) or 'all'")
+  cmd->add_option("--scene", options.scenes, "Scene id (repeatable) or 'all'")
       ->default_val(std::vector<std::string>{"all"});
-  cmd->add_option("--split", options->split, "BOP split folder")->default_val("test");
-  cmd->add_option("--obj-id", options->obj_id,
+  cmd->add_option("--split", options.split, "BOP split folder")->default_val("test");
+  cmd->add_option("--obj-id", options.obj_id,
                   "Object id (default: every target object of the scene)");
-  cmd->add_option("--mesh", options->mesh,
+  cmd->add_option("--mesh", options.mesh,
                   "Mesh the tracker uses (default: the dataset model = metric CAD); {obj_id} in "
                   "the path becomes the 6-digit object id");
-  cmd->add_option("--mesh-to-model", options->mesh_to_model,
+  cmd->add_option("--mesh-to-model", options.mesh_to_model,
                   "JSON similarity {scale, rotation[9], translation_m[3]}: x_model = s R x_mesh + "
                   "t ({obj_id} as in --mesh)");
-  cmd->add_option("--depth", *depth, "Scene geometry: measured | proxy | none")
+  cmd->add_option("--depth", choices.depth, "Scene geometry: measured | proxy | none")
       ->check(CLI::IsMember({"measured", "proxy", "none"}))
       ->default_val("measured");
-  cmd->add_option("--depth-dir", options->depth_dir,
+  cmd->add_option("--depth-dir", options.depth_dir,
                   "Depth folder name (default depth, or depth_proxy)");
-  cmd->add_option("--masks", options->masks_dir, "Mask folder with {im_id:06d}_{obj_id:06d}.png");
-  cmd->add_option("--features-dir", options->features_dir,
+  cmd->add_option("--masks", options.masks_dir, "Mask folder with {im_id:06d}_{obj_id:06d}.png");
+  cmd->add_option("--features-dir", options.features_dir,
                   "Per-frame .npy descriptor maps {im_id:06d}.npy");
-  cmd->add_option("--template-features", options->template_features_dir,
+  cmd->add_option("--template-features", options.template_features_dir,
                   ".npy descriptor maps of the template views {view:06d}.npy");
-  cmd->add_option("--mode", *mode, "Output: causal | smooth (forward-backward) | viterbi")
+}
+
+// Output mode and files (and the RGB-only scale prior).
+void AddOutputOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
+  cmd->add_option("--mode", choices.mode, "Output: causal | smooth (forward-backward) | viterbi")
       ->check(CLI::IsMember({"causal", "smooth", "viterbi"}))
       ->default_val("causal");
-  cmd->add_flag("--all-modes", options->all_modes,
+  cmd->add_flag("--all-modes", options.all_modes,
                 "Also write <out>_causal.csv, <out>_smooth.csv and <out>_viterbi.csv from one run");
-  cmd->add_flag("--framewise", options->framewise,
+  cmd->add_flag("--framewise", options.framewise,
                 "Per-frame estimates only (no temporal inference)");
-  cmd->add_option("--object-diameter", options->object_diameter_m,
+  cmd->add_option("--object-diameter", options.object_diameter_m,
                   "RGB-only scale prior: object diameter in metres (default: the mesh's own size)");
-  cmd->add_option("--out", options->out, "Results CSV (BOP format)")->required();
-  cmd->add_option("--poses-dir", options->poses_dir,
+  cmd->add_option("--out", options.out, "Results CSV (BOP format)")->required();
+  cmd->add_option("--poses-dir", options.poses_dir,
                   "Write one 4x4 cam_from_model text file per frame");
-  cmd->add_option("--overlay", options->overlay_dir, "Write overlay PNGs (3D box and axes)");
-  cmd->add_option("--diagnostics", options->diagnostics_json, "Per-frame diagnostics JSON");
-  cmd->add_option("--top-k", *top_k,
+  cmd->add_option("--overlay", options.overlay_dir, "Write overlay PNGs (3D box and axes)");
+  cmd->add_option("--diagnostics", options.diagnostics_json, "Per-frame diagnostics JSON");
+}
+
+// Pool, memory, filter, threads and seed.
+void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
+  cmd->add_option("--top-k", choices.top_k,
                   "Candidates kept per frame (default 64 generated mesh, 128 metric CAD)");
   cmd->add_flag(
-      "--no-memory", [options](int64_t) { options->tracker.use_memory = false; },
+      "--no-memory", [&options](int64_t) { options.tracker.use_memory = false; },
       "Ablation: no posterior-gated surface memory");
-  cmd->add_option("--propagated", options->tracker.num_propagated,
+  cmd->add_option("--propagated", options.tracker.num_propagated,
                   "Previous high-posterior candidates moved into the next pool (H_prop; 0 = none)")
       ->capture_default_str();
-  cmd->add_option("--sigma-r", options->tracker.filter.default_sigma_r,
+  cmd->add_option("--sigma-r", options.tracker.filter.default_sigma_r,
                   "Rotation noise sigma_R of the transition kernel, radians")
       ->capture_default_str();
-  cmd->add_option("--leak", options->tracker.filter.leak_nats,
+  cmd->add_option("--leak", options.tracker.filter.leak_nats,
                   "Leak state of the transition kernel, nats (inf = the paper's pure softmax)")
       ->capture_default_str();
-  cmd->add_option("--jump", options->tracker.filter.jump_probability,
+  cmd->add_option("--jump", options.tracker.filter.jump_probability,
                   "Jump probability of the transition kernel (0 = the paper's kernel)")
       ->capture_default_str();
-  cmd->add_option("--jump-lifted-factor", options->tracker.filter.lifted_edge_jump_factor,
+  cmd->add_option("--jump-lifted-factor", options.tracker.filter.lifted_edge_jump_factor,
                   "Jump probability factor after a motion edge lifted from the previous "
                   "estimate (RGB only; capped at 0.5)")
       ->capture_default_str();
-  cmd->add_option("--tau", options->tracker.filter.default_tau, "Emission temperature tau")
+  cmd->add_option("--tau", options.tracker.filter.default_tau, "Emission temperature tau")
       ->capture_default_str();
-  cmd->add_option("--threads", options->threads,
+  cmd->add_option("--threads", options.threads,
                   "Worker threads: whole tracks in parallel, the rest over each frame's candidates")
       ->default_val(1);
-  cmd->add_option("--seed", options->seed, "Seed of every random choice")->default_val(0);
-  cmd->add_option("--refine-iters", options->tracker.refine.refine.iterations,
+  cmd->add_option("--seed", options.seed, "Seed of every random choice")->default_val(0);
+}
+
+// The dense refinement stages.
+void AddRefineOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
+  cmd->add_option("--refine-iters", options.tracker.refine.refine.iterations,
                   "Dense refinement iterations per refined pose (0 disables every refinement "
                   "stage; paper settings 0/10/20/40/100)")
       ->capture_default_str();
-  auto refine_output =
-      std::make_shared<std::string>(RefineOutputName(options->tracker.refine.output));
+  choices.refine_output = RefineOutputName(options.tracker.refine.output);
   cmd->add_option(
-         "--refine-output", *refine_output,
+         "--refine-output", choices.refine_output,
          "Released causal pose: refined (the refined MAP) | fused (paper eq. A6: the MAP's "
          "translation and scale, rotation moved towards the refined one inside the "
          "trust region)")
       ->check(CLI::IsMember({"refined", "fused"}))
       ->capture_default_str();
   cmd->add_flag(
-      "--no-refine-map", [options](int64_t) { options->tracker.refine.map = false; },
+      "--no-refine-map", [&options](int64_t) { options.tracker.refine.map = false; },
       "Do not refine the causal MAP of each frame");
   cmd->add_flag(
-      "--no-refine-feedback", [options](int64_t) { options->tracker.refine.feed_back = false; },
+      "--no-refine-feedback", [&options](int64_t) { options.tracker.refine.feed_back = false; },
       "The refined MAP is released but does not replace the MAP row in the next frame's "
       "H_prop and in the stored bank");
-  cmd->add_option("--refine-candidates", options->tracker.refine.candidates,
+  cmd->add_option("--refine-candidates", options.tracker.refine.candidates,
                   "Candidates of highest emission refined before the filter (0 = none)")
       ->capture_default_str();
   cmd->add_option(
-         "--refine-propagated", options->tracker.refine.propagated,
+         "--refine-propagated", options.tracker.refine.propagated,
          "Leading H_prop candidates refined against the new frame before the pool (0 = none)")
       ->capture_default_str();
   cmd->add_flag(
-      "--no-refine-offline", [options](int64_t) { options->refine_offline = false; },
+      "--no-refine-offline", [&options](int64_t) { options.refine_offline = false; },
       "Smoothed / Viterbi outputs as decoded (default: frames whose pose differs from the "
       "causal one are read again and the pose refined)");
-  cmd->add_option("--refine-min-visible-ratio", options->tracker.refine.min_visible_ratio,
+  cmd->add_option("--refine-min-visible-ratio", options.tracker.refine.min_visible_ratio,
                   "The mask enters a row's refinement only when mask pixels / its rendered "
                   "silhouette is at least this (occlusion; 0 = always)")
       ->capture_default_str();
-  cmd->add_flag("--refine-proxy", options->tracker.refine.with_proxy_depth,
+  cmd->add_flag("--refine-proxy", options.tracker.refine.with_proxy_depth,
                 "Also refine with --depth proxy (silhouette and colour only; off by default: it "
                 "lowered ADD-S there)");
   cmd->add_flag(
-      "--no-refine-color", [options](int64_t) { options->tracker.refine.use_color = false; },
+      "--no-refine-color", [&options](int64_t) { options.tracker.refine.use_color = false; },
       "Refinement without the colour term");
-  auto masks_mode = std::make_shared<std::string>("auto");
-  cmd->add_option("--masks-mode", *masks_mode,
+}
+
+// Missing masks, the model cache, the mask output and bad frames.
+void AddMaskAndBadFrameOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
+  cmd->add_option("--masks-mode", choices.masks_mode,
                   "auto: frames without a mask file get a mask predicted by the tracker | first: "
                   "use the first frame's mask only (as FoundationPose) | every: a missing mask "
                   "means 'object not visible'")
       ->check(CLI::IsMember({"auto", "first", "every"}))
       ->default_val("auto");
-  cmd->add_option("--model-cache", options->model_cache_dir,
+  cmd->add_option("--model-cache", options.model_cache_dir,
                   "Folder of object-model caches: the onboarded mesh and its template bank are "
                   "loaded from it on later runs (checked against the mesh bytes and options)");
-  cmd->add_option("--masks-out", options->masks_out,
+  cmd->add_option("--masks-out", options.masks_out,
                   "Write the masks the tracker used (given or predicted), 0/255 PNG per frame");
-  auto on_bad_frame = std::make_shared<std::string>("skip");
-  cmd->add_option("--on-bad-frame", *on_bad_frame,
+  cmd->add_option("--on-bad-frame", choices.on_bad_frame,
                   "A frame whose image, depth, mask or camera cannot be read: skip (warn, no row "
                   "for it, tracked as a frame without observation) | fail (exit 2)")
       ->check(CLI::IsMember({"skip", "fail"}))
       ->default_val("skip");
-  cmd->add_option("--max-bad-fraction", options->max_bad_fraction,
+  cmd->add_option("--max-bad-fraction", options.max_bad_fraction,
                   "A track with more than this fraction of bad frames fails (exit 2)")
       ->capture_default_str();
-  cmd->callback([=] {
-    TrackJobOptions job = *options;
-    job.depth = *depth == "measured" ? DepthKind::kMeasured
-                : *depth == "proxy"  ? DepthKind::kProxy
-                                     : DepthKind::kNone;
-    job.mode = *mode == "causal"   ? OutputMode::kCausal
-               : *mode == "smooth" ? OutputMode::kSmooth
-                                   : OutputMode::kViterbi;
-    // Paper: K = 64 with a generated mesh, 128 with metric CAD.
-    job.tracker.frame.top_k = *top_k > 0 ? *top_k : (job.mesh ? 64 : 128);
-    job.masks_mode = *masks_mode == "first"   ? MasksMode::kFirst
-                     : *masks_mode == "every" ? MasksMode::kEvery
-                                              : MasksMode::kAuto;
-    job.on_bad_frame = *on_bad_frame == "fail" ? BadFramePolicy::kFail : BadFramePolicy::kSkip;
-    job.tracker.refine.output =
-        *refine_output == "fused" ? RefineOutput::kFused : RefineOutput::kRefined;
-    const TrackJobSummary s = RunTrackJob(job);
-    if (!s.bad_frames.empty()) {
-      fmt::print(stderr,
-                 "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",
-                 s.bad_frames.size(), s.frames);
-      for (const BadFrame& b : s.bad_frames) {
-        fmt::print(stderr, " {}/{}/{}", b.scene_id, b.obj_id, b.im_id);
-      }
-      fmt::print(stderr, " (scene/object/im_id)\n");
+}
+
+// The job the command line describes: the parsed options with the choices resolved.
+TrackJobOptions ResolveChoices(const TrackJobOptions& options, const TrackChoices& choices) {
+  TrackJobOptions job = options;
+  job.depth = choices.depth == "measured" ? DepthKind::kMeasured
+              : choices.depth == "proxy"  ? DepthKind::kProxy
+                                          : DepthKind::kNone;
+  job.mode = choices.mode == "causal"   ? OutputMode::kCausal
+             : choices.mode == "smooth" ? OutputMode::kSmooth
+                                        : OutputMode::kViterbi;
+  // Paper: K = 64 with a generated mesh, 128 with metric CAD.
+  job.tracker.frame.top_k = choices.top_k > 0 ? choices.top_k : (job.mesh ? 64 : 128);
+  job.masks_mode = choices.masks_mode == "first"   ? MasksMode::kFirst
+                   : choices.masks_mode == "every" ? MasksMode::kEvery
+                                                   : MasksMode::kAuto;
+  job.on_bad_frame = choices.on_bad_frame == "fail" ? BadFramePolicy::kFail : BadFramePolicy::kSkip;
+  job.tracker.refine.output =
+      choices.refine_output == "fused" ? RefineOutput::kFused : RefineOutput::kRefined;
+  return job;
+}
+
+// The bad frames and the speed of a finished job.
+void PrintSummary(const TrackJobSummary& s, const TrackJobOptions& job) {
+  if (!s.bad_frames.empty()) {
+    fmt::print(stderr, "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",
+               s.bad_frames.size(), s.frames);
+    for (const BadFrame& b : s.bad_frames) {
+      fmt::print(stderr, " {}/{}/{}", b.scene_id, b.obj_id, b.im_id);
     }
-    fmt::print("tracked {} track(s), {} frames in {:.1f} s ({:.1f} frames/s); results: {}\n",
-               s.tracks, s.frames, s.seconds, s.seconds > 0 ? s.frames / s.seconds : 0.0,
-               job.out.string());
+    fmt::print(stderr, " (scene/object/im_id)\n");
+  }
+  fmt::print("tracked {} track(s), {} frames in {:.1f} s ({:.1f} frames/s); results: {}\n",
+             s.tracks, s.frames, s.seconds, s.seconds > 0 ? s.frames / s.seconds : 0.0,
+             job.out.string());
+}
+
+}  // namespace
+
+void AddTrackCommand(CLI::App& app) {
+  auto options = std::make_shared<TrackJobOptions>();
+  auto choices = std::make_shared<TrackChoices>();
+  CLI::App* cmd = app.add_subcommand("track", "Track objects through a BOP or YCBInEOAT sequence");
+  AddInputOptions(cmd, *options, *choices);
+  AddOutputOptions(cmd, *options, *choices);
+  AddTrackerOptions(cmd, *options, *choices);
+  AddRefineOptions(cmd, *options, *choices);
+  AddMaskAndBadFrameOptions(cmd, *options, *choices);
+  cmd->callback([options, choices] {
+    const TrackJobOptions job = ResolveChoices(*options, *choices);
+    PrintSummary(RunTrackJob(job), job);
   });
 }
 

@@ -11,11 +11,11 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
-#include <thread>
 
 #include "grcpose/app/cli_common.h"
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
 #include "grcpose/core/rng.h"
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/template_bank.h"
@@ -336,7 +336,12 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
             {"dense_refine", s.ms_refine},
             {"observation", d.ms_observation},
             {"retrieval", d.ms_retrieval},
+            {"frame_setup", d.ms_frame_setup},
             {"geometric", d.ms_geometric},
+            {"pool", d.ms_pool},
+            {"parents", d.ms_parents},
+            {"dedup", d.ms_dedup},
+            {"evidence", d.ms_evidence},
             {"matching", d.ms_matching},
             {"solving", d.ms_solving},
             {"emission", d.ms_emission},
@@ -429,11 +434,10 @@ void WarnAboutMissingMasks(const TrackJobOptions& options, const TrackSource& sr
   }
 }
 
-TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
-                        const std::function<void()>& on_frame,
-                        const std::function<void(const BadFrame&)>& on_bad_frame,
-                        const std::optional<fs::path>& masks_staging) {
-  // The object model (onboarding, template bank, extractor) and the lane's tracker options.
+// The object model of a track (onboarding, template bank, extractor; from the cache when one
+// is given).
+std::shared_ptr<const ObjectModel> LoadObjectModel(const TrackJobOptions& options,
+                                                   const TrackSource& src) {
   ObjectModelOptions model_options;
   model_options.kind = src.metric_cad ? MeshKind::kMetricCad : MeshKind::kGenerated;
   model_options.model_from_mesh = src.model_from_mesh;
@@ -454,199 +458,261 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
         *options.model_cache_dir /
         fmt::format("{}-{:016x}.grcpose-model", mesh.stem().string(), HashPurpose(mesh.string()));
   }
-  const std::shared_ptr<const ObjectModel> model =
-      ObjectModel::FromMesh(src.mesh_path, model_options);
-  const OnboardedObject& object = model->object();
-  const DescriptorExtractor* extractor = &model->extractor();
-  const TrackerOptions tracker_options =
-      DeriveTrackerOptions(*model, options.depth, options.tracker);
-  Tracker tracker(model, tracker_options);
-  FrameEstimator framewise(tracker_options.frame, object, model->bank());
+  return ObjectModel::FromMesh(src.mesh_path, model_options);
+}
 
-  TrackOutput out;
-  std::vector<double> frame_seconds(src.im_ids.size(), 0.0);
-  std::vector<std::pair<Sim3d, double>> poses(src.im_ids.size());
-  std::vector<char> has_pose(src.im_ids.size(), 0);
-  std::vector<PinholeCamera> cameras(src.im_ids.size());
-  std::vector<char> skipped(src.im_ids.size(), 0);
-  // For refining the offline outputs: each frame's released causal pose, visibility and the mask
-  // the tracker refined against (its bounding-box crop).
-  const bool refine_offline = options.refine_offline && !options.framewise &&
-                              (options.all_modes || options.mode != OutputMode::kCausal) &&
-                              tracker_options.refine.map && tracker_options.refine.Enabled();
-  struct KeptMask {
-    cv::Rect box;
-    cv::Mat crop;
-    bool usable = false;
-  };
-  std::vector<KeptMask> kept_masks(refine_offline ? src.im_ids.size() : 0);
-  std::vector<char> visible(src.im_ids.size(), 0);
-  for (size_t k = 0; k < src.im_ids.size(); ++k) {
-    std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
-    if (!read) {
-      skipped[k] = 1;
-      if (!options.framewise) tracker.SkipFrame(src.im_ids[k]);
-      out.diagnostics.push_back(
-          {{"im_id", src.im_ids[k]}, {"skipped", true}, {"reason", out.bad_frames.back().reason}});
-      on_frame();
-      continue;
-    }
-    const FrameInput& frame = *read;
-    cameras[k] = frame.camera;
-    if (options.framewise) {
-      const auto t0 = std::chrono::steady_clock::now();
-      const DenseDescriptors d = extractor->Extract(frame.bgr, frame.mask, frame.frame_index);
-      const FrameEstimate e = framewise.Estimate(frame, d);
-      frame_seconds[k] =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (e.best >= 0) {
-        poses[k] = {e.candidates[e.best].cam_from_obj, e.confidence};
-        has_pose[k] = 1;
-      }
-      StepResult s;
-      s.frame_index = frame.frame_index;
-      s.visible = e.visible;
-      s.confidence = e.confidence;
-      s.diagnostics = e.diagnostics;
-      s.seconds = frame_seconds[k];
-      out.diagnostics.push_back(DiagnosticsJson(s));
-      if (masks_staging) {
-        const cv::Mat used =
-            frame.mask.empty() ? cv::Mat::zeros(frame.bgr.size(), CV_8U) : cv::Mat(frame.mask > 0);
-        WriteMaskImage(used, *masks_staging / FrameFileName(src, k, ".png"));
-      }
-    } else {
-      const StepResult s = tracker.Step(frame);
-      frame_seconds[k] = s.seconds;
-      visible[k] = s.visible;
-      if (refine_offline && s.refine_mask_usable && !s.mask.empty()) {
-        kept_masks[k].box = cv::boundingRect(s.mask);
-        kept_masks[k].crop = s.mask(kept_masks[k].box).clone();
-        kept_masks[k].usable = true;
-      }
-      if (s.has_pose) {
-        poses[k] = {s.cam_from_obj, s.confidence};
-        has_pose[k] = 1;
-      }
-      out.diagnostics.push_back(DiagnosticsJson(s));
-      if (masks_staging) WriteMaskImage(s.mask, *masks_staging / FrameFileName(src, k, ".png"));
-    }
-    on_frame();
+// The mask the tracker refined a frame against (its bounding-box crop), for the offline
+// refinement.
+struct KeptMask {
+  cv::Rect box;
+  cv::Mat crop;
+  bool usable = false;
+};
+
+using PoseAndScore = std::pair<Sim3d, double>;
+
+// Per frame of a track: what the causal (or framewise) pass produced.
+struct TrackedFrames {
+  explicit TrackedFrames(size_t n, bool keep_masks)
+      : seconds(n, 0.0),
+        poses(n),
+        has_pose(n, 0),
+        cameras(n),
+        skipped(n, 0),
+        visible(n, 0),
+        kept_masks(keep_masks ? n : 0) {}
+  std::vector<double> seconds;
+  std::vector<PoseAndScore> poses;
+  std::vector<char> has_pose;
+  std::vector<PinholeCamera> cameras;
+  std::vector<char> skipped;
+  std::vector<char> visible;
+  std::vector<KeptMask> kept_masks;  // with the offline refinement only
+};
+
+// --framewise: frame k estimated on its own.
+void EstimateFramewise(const TrackSource& src, size_t k, const FrameInput& frame,
+                       const DescriptorExtractor& extractor, const FrameEstimator& framewise,
+                       const std::optional<fs::path>& masks_staging, TrackedFrames& frames,
+                       TrackOutput& out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const DenseDescriptors d = extractor.Extract(frame.bgr, frame.mask, frame.frame_index);
+  const FrameEstimate e = framewise.Estimate(frame, d);
+  frames.seconds[k] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (e.best >= 0) {
+    frames.poses[k] = {e.candidates[e.best].cam_from_obj, e.confidence};
+    frames.has_pose[k] = 1;
   }
-  // Offline decodings over the stored bank; with all_modes every mode's rows are kept.
-  std::map<OutputMode, std::vector<std::pair<Sim3d, double>>> mode_poses;
+  StepResult s;
+  s.frame_index = frame.frame_index;
+  s.visible = e.visible;
+  s.confidence = e.confidence;
+  s.diagnostics = e.diagnostics;
+  s.seconds = frames.seconds[k];
+  out.diagnostics.push_back(DiagnosticsJson(s));
+  if (masks_staging) {
+    const cv::Mat used =
+        frame.mask.empty() ? cv::Mat::zeros(frame.bgr.size(), CV_8U) : cv::Mat(frame.mask > 0);
+    WriteMaskImage(used, *masks_staging / FrameFileName(src, k, ".png"));
+  }
+}
+
+// Frame k through the tracker's causal step.
+void StepCausal(const TrackSource& src, size_t k, const FrameInput& frame, Tracker& tracker,
+                bool refine_offline, const std::optional<fs::path>& masks_staging,
+                TrackedFrames& frames, TrackOutput& out) {
+  const StepResult s = tracker.Step(frame);
+  frames.seconds[k] = s.seconds;
+  frames.visible[k] = s.visible;
+  if (refine_offline && s.refine_mask_usable && !s.mask.empty()) {
+    frames.kept_masks[k].box = cv::boundingRect(s.mask);
+    frames.kept_masks[k].crop = s.mask(frames.kept_masks[k].box).clone();
+    frames.kept_masks[k].usable = true;
+  }
+  if (s.has_pose) {
+    frames.poses[k] = {s.cam_from_obj, s.confidence};
+    frames.has_pose[k] = 1;
+  }
+  out.diagnostics.push_back(DiagnosticsJson(s));
+  if (masks_staging) WriteMaskImage(s.mask, *masks_staging / FrameFileName(src, k, ".png"));
+}
+
+// The smoothed and Viterbi poses of every frame (beside the causal ones) and the offline
+// decoding's seconds per frame.
+struct OfflineDecoding {
+  std::map<OutputMode, std::vector<PoseAndScore>> mode_poses;
   std::map<OutputMode, std::vector<char>> mode_has_pose;
-  const bool run_offline =
-      !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal);
-  double offline_per_frame = 0;
-  if (run_offline) {
-    mode_poses[OutputMode::kCausal] = poses;
-    mode_has_pose[OutputMode::kCausal] = has_pose;
-    const auto t0 = std::chrono::steady_clock::now();
-    const SequenceResult seq = tracker.Finish();
-    offline_per_frame =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
-        std::max<size_t>(1, src.im_ids.size());
-    for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
-      auto& p = mode_poses[mode];
-      auto& h = mode_has_pose[mode];
-      p.resize(src.im_ids.size());
-      h.assign(src.im_ids.size(), 0);
-      for (size_t k = 0; k < src.im_ids.size(); ++k) {
-        if (!seq.has_pose[k] || skipped[k]) continue;
-        p[k] = mode == OutputMode::kSmooth
-                   ? std::make_pair(seq.smoothed[k], seq.smoothed_confidence[k])
-                   : std::make_pair(seq.viterbi[k], seq.viterbi_confidence[k]);
-        h[k] = 1;
-      }
+  double seconds_per_frame = 0;
+};
+
+OfflineDecoding DecodeOffline(const TrackSource& src, const Tracker& tracker,
+                              const TrackedFrames& frames) {
+  OfflineDecoding out;
+  out.mode_poses[OutputMode::kCausal] = frames.poses;
+  out.mode_has_pose[OutputMode::kCausal] = frames.has_pose;
+  const auto t0 = std::chrono::steady_clock::now();
+  const SequenceResult seq = tracker.Finish();
+  out.seconds_per_frame =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+      std::max<size_t>(1, src.im_ids.size());
+  for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
+    auto& p = out.mode_poses[mode];
+    auto& h = out.mode_has_pose[mode];
+    p.resize(src.im_ids.size());
+    h.assign(src.im_ids.size(), 0);
+    for (size_t k = 0; k < src.im_ids.size(); ++k) {
+      if (!seq.has_pose[k] || frames.skipped[k]) continue;
+      p[k] = mode == OutputMode::kSmooth
+                 ? std::make_pair(seq.smoothed[k], seq.smoothed_confidence[k])
+                 : std::make_pair(seq.viterbi[k], seq.viterbi_confidence[k]);
+      h[k] = 1;
     }
-    // Refinement of the offline outputs against their frames, read again (the tracker keeps no
-    // images); a pose equal to the causal one was refined in Step() already.
-    if (refine_offline) {
-      const auto t1 = std::chrono::steady_clock::now();
-      for (size_t k = 0; k < src.im_ids.size(); ++k) {
-        if (skipped[k] || !visible[k]) continue;
-        std::optional<FrameInput> frame;
-        std::optional<std::pair<Sim3d, Sim3d>> done;  // (decoded, refined) of this frame
-        auto same = [](const Sim3d& a, const Sim3d& b) {
-          return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
-        };
-        for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
-          if (!options.all_modes && mode != options.mode) continue;
-          auto& pose = mode_poses[mode][k];
-          if (!mode_has_pose[mode][k] || (has_pose[k] && same(pose.first, poses[k].first)))
-            continue;
-          if (done && same(pose.first, done->first)) {
-            pose.first = done->second;
-            continue;
-          }
-          if (!frame) {
-            try {
-              frame = src.load(k);
-            } catch (const InputError&) {
-              break;  // read once already; if it fails now the decoded pose stays
-            }
-            frame->mask = cv::Mat::zeros(frame->bgr.size(), CV_8U);
-            if (kept_masks[k].usable) kept_masks[k].crop.copyTo(frame->mask(kept_masks[k].box));
-          }
-          const RefineResult r = tracker.RefineAgainst(*frame, kept_masks[k].usable, pose.first);
-          const Sim3d decoded = pose.first;
-          if (r.accepted && r.cam_from_obj.AllFinite()) pose.first = r.cam_from_obj;
-          done = std::make_pair(decoded, pose.first);
-        }
-      }
-      offline_per_frame +=
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() /
-          std::max<size_t>(1, src.im_ids.size());
-    }
-    poses = mode_poses[options.mode];
-    has_pose = mode_has_pose[options.mode];
   }
+  return out;
+}
+
+bool SamePose(const Sim3d& a, const Sim3d& b) {
+  return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
+}
+
+// Refinement of the offline outputs against their frames, read again (the tracker keeps no
+// images); a pose equal to the causal one was refined in Step() already.
+void RefineOffline(const TrackJobOptions& options, const TrackSource& src, const Tracker& tracker,
+                   const TrackedFrames& frames, OfflineDecoding& decoded) {
+  const auto t1 = std::chrono::steady_clock::now();
+  for (size_t k = 0; k < src.im_ids.size(); ++k) {
+    if (frames.skipped[k] || !frames.visible[k]) continue;
+    std::optional<FrameInput> frame;
+    std::optional<std::pair<Sim3d, Sim3d>> done;  // (decoded, refined) of this frame
+    for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
+      if (!options.all_modes && mode != options.mode) continue;
+      auto& pose = decoded.mode_poses[mode][k];
+      if (!decoded.mode_has_pose[mode][k] ||
+          (frames.has_pose[k] && SamePose(pose.first, frames.poses[k].first)))
+        continue;
+      if (done && SamePose(pose.first, done->first)) {
+        pose.first = done->second;
+        continue;
+      }
+      const KeptMask& kept = frames.kept_masks[k];
+      if (!frame) {
+        try {
+          frame = src.load(k);
+        } catch (const InputError&) {
+          break;  // read once already; if it fails now the decoded pose stays
+        }
+        frame->mask = cv::Mat::zeros(frame->bgr.size(), CV_8U);
+        if (kept.usable) kept.crop.copyTo(frame->mask(kept.box));
+      }
+      const RefineResult r = tracker.RefineAgainst(*frame, kept.usable, pose.first);
+      const Sim3d before = pose.first;
+      if (r.accepted && r.cam_from_obj.AllFinite()) pose.first = r.cam_from_obj;
+      done = std::make_pair(before, pose.first);
+    }
+  }
+  decoded.seconds_per_frame +=
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() /
+      std::max<size_t>(1, src.im_ids.size());
+}
+
+// The BOP row of frame k (the pose in the dataset model's frame), or nullopt when not finite.
+std::optional<PoseEstimate> ResultRow(const ObjectModel& model, const TrackSource& src, size_t k,
+                                      const PoseAndScore& pose, double time_s) {
+  const Sim3d cam_from_model = model.CamFromModel(pose.first);
+  if (!cam_from_model.AllFinite()) return std::nullopt;
+  PoseEstimate row;
+  row.scene_id = src.scene_id;
+  row.im_id = src.im_ids[k];
+  row.obj_id = src.obj_id;
+  row.score = std::clamp(pose.second, 0.0, 1.0);
+  row.cam_from_obj = Sim3d{cam_from_model.rotation, cam_from_model.translation, 1.0};
+  row.time_s = time_s;
+  return row;
+}
+
+// The rows of the output mode (and, with all_modes, of every mode) and the per-frame outputs.
+void CollectRows(const TrackJobOptions& options, const TrackSource& src, const ObjectModel& model,
+                 const TrackedFrames& frames, const OfflineDecoding& decoded, TrackOutput& out) {
+  const std::vector<PoseAndScore>& poses =
+      decoded.mode_poses.empty() ? frames.poses : decoded.mode_poses.at(options.mode);
+  const std::vector<char>& has_pose =
+      decoded.mode_has_pose.empty() ? frames.has_pose : decoded.mode_has_pose.at(options.mode);
   // Seconds of frame k in one output: the causal step, plus its share of the offline decoding.
   auto seconds_of = [&](size_t k, OutputMode mode) {
-    return frame_seconds[k] + (mode == OutputMode::kCausal ? 0.0 : offline_per_frame);
-  };
-
-  auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose,
-                      double time_s) -> std::optional<PoseEstimate> {
-    const Sim3d cam_from_model = model->CamFromModel(pose.first);
-    if (!cam_from_model.AllFinite()) return std::nullopt;
-    PoseEstimate row;
-    row.scene_id = src.scene_id;
-    row.im_id = src.im_ids[k];
-    row.obj_id = src.obj_id;
-    row.score = std::clamp(pose.second, 0.0, 1.0);
-    row.cam_from_obj = Sim3d{cam_from_model.rotation, cam_from_model.translation, 1.0};
-    row.time_s = time_s;
-    return row;
+    return frames.seconds[k] + (mode == OutputMode::kCausal ? 0.0 : decoded.seconds_per_frame);
   };
   if (options.all_modes) {
-    for (const auto& [mode, mp] : mode_poses) {
+    for (const auto& [mode, mp] : decoded.mode_poses) {
       for (size_t k = 0; k < src.im_ids.size(); ++k) {
-        if (!mode_has_pose[mode][k]) continue;
-        if (auto row = make_row(k, mp[k], seconds_of(k, mode))) out.mode_rows[mode].push_back(*row);
+        if (!decoded.mode_has_pose.at(mode)[k]) continue;
+        if (auto row = ResultRow(model, src, k, mp[k], seconds_of(k, mode))) {
+          out.mode_rows[mode].push_back(*row);
+        }
       }
     }
   }
-
   for (size_t k = 0; k < src.im_ids.size(); ++k) {
     out.seconds += seconds_of(k, options.mode);
     ++out.frames;
     if (!has_pose[k]) continue;
-    const std::optional<PoseEstimate> row = make_row(k, poses[k], seconds_of(k, options.mode));
+    const std::optional<PoseEstimate> row =
+        ResultRow(model, src, k, poses[k], seconds_of(k, options.mode));
     if (!row) continue;
     out.rows.push_back(*row);
     out.frame_outputs.push_back(
-        {k, cameras[k], poses[k].first, poses[k].second, row->cam_from_obj});
+        {k, frames.cameras[k], poses[k].first, poses[k].second, row->cam_from_obj});
   }
-  out.bbox = object.bbox;
-  out.diameter_m = object.diameter_m;
+}
+
+// One (scene, object) track: the model and tracker, the causal (or framewise) pass over the
+// frames, the offline decodings and their refinement, the result rows.
+TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
+                        const std::function<void()>& on_frame,
+                        const std::function<void(const BadFrame&)>& on_bad_frame,
+                        const std::optional<fs::path>& masks_staging) {
+  const std::shared_ptr<const ObjectModel> model = LoadObjectModel(options, src);
+  const TrackerOptions tracker_options =
+      DeriveTrackerOptions(*model, options.depth, options.tracker);
+  Tracker tracker(model, tracker_options);
+  FrameEstimator framewise(tracker_options.frame, model->object(), model->bank());
+
+  TrackOutput out;
+  const bool run_offline =
+      !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal);
+  const bool refine_offline = options.refine_offline && run_offline && tracker_options.refine.map &&
+                              tracker_options.refine.Enabled();
+  TrackedFrames frames(src.im_ids.size(), refine_offline);
+  for (size_t k = 0; k < src.im_ids.size(); ++k) {
+    std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
+    if (!read) {
+      frames.skipped[k] = 1;
+      if (!options.framewise) tracker.SkipFrame(src.im_ids[k]);
+      out.diagnostics.push_back(
+          {{"im_id", src.im_ids[k]}, {"skipped", true}, {"reason", out.bad_frames.back().reason}});
+    } else {
+      frames.cameras[k] = read->camera;
+      if (options.framewise) {
+        EstimateFramewise(src, k, *read, model->extractor(), framewise, masks_staging, frames, out);
+      } else {
+        StepCausal(src, k, *read, tracker, refine_offline, masks_staging, frames, out);
+      }
+    }
+    on_frame();
+  }
+  // Offline decodings over the stored bank; with all_modes every mode's rows are kept.
+  OfflineDecoding decoded;
+  if (run_offline) {
+    decoded = DecodeOffline(src, tracker, frames);
+    if (refine_offline) RefineOffline(options, src, tracker, frames, decoded);
+  }
+  CollectRows(options, src, *model, frames, decoded, out);
+  out.bbox = model->object().bbox;
+  out.diameter_m = model->object().diameter_m;
   return out;
 }
 
-}  // namespace
-
-TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
+// Rejects bad job options and output paths before any work.
+void CheckJobOptions(const TrackJobOptions& options) {
   if (const std::string e = options.tracker.Validate(); !e.empty()) throw OptionsError(e);
   if (options.threads < 1) throw OptionsError("--threads must be >= 1");
   if (!(options.max_bad_fraction >= 0 && options.max_bad_fraction <= 1)) {
@@ -666,6 +732,81 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
       throw InputError(*dir, "exists and is not a folder");
     }
   }
+}
+
+// One time per image (BOP convention) and (scene, image, object) order, for each output.
+std::vector<PoseEstimate> FinishRows(std::vector<PoseEstimate> rows) {
+  std::map<std::pair<int, int>, double> time_of_image;
+  for (const PoseEstimate& r : rows) time_of_image[{r.scene_id, r.im_id}] += r.time_s;
+  for (PoseEstimate& r : rows) r.time_s = time_of_image[{r.scene_id, r.im_id}];
+  std::stable_sort(rows.begin(), rows.end(), [](const PoseEstimate& a, const PoseEstimate& b) {
+    return std::tie(a.scene_id, a.im_id, a.obj_id) < std::tie(b.scene_id, b.im_id, b.obj_id);
+  });
+  return rows;
+}
+
+// --poses-dir and --overlay files, once every track succeeded (each written atomically).
+void WriteFrameFiles(const TrackJobOptions& options, const std::vector<TrackSource>& sources,
+                     const std::vector<TrackOutput>& outputs) {
+  for (const auto& dir : {options.poses_dir, options.overlay_dir}) {
+    if (dir) fs::create_directories(*dir);
+  }
+  for (size_t i = 0; i < sources.size(); ++i) {
+    const TrackSource& src = sources[i];
+    for (const FrameOutput& f : outputs[i].frame_outputs) {
+      const std::string stem = FrameFileName(src, f.k, "");
+      if (options.poses_dir) {
+        WriteMatrix4Txt(f.cam_from_model.ToMatrix(), *options.poses_dir / (stem + ".txt"));
+      }
+      if (options.overlay_dir) {
+        cv::Mat bgr = src.load(f.k).bgr;
+        DrawOverlay(bgr, f.camera, f.cam_from_obj, outputs[i].bbox, outputs[i].diameter_m,
+                    f.confidence);
+        WriteColorImage(bgr, *options.overlay_dir / (stem + ".png"));
+      }
+    }
+  }
+}
+
+// The results CSVs (--out, and per mode with all_modes), the diagnostics JSON, the summary.
+TrackJobSummary WriteResults(const TrackJobOptions& options,
+                             const std::vector<TrackSource>& sources,
+                             std::vector<TrackOutput>& outputs) {
+  TrackJobSummary summary;
+  nlohmann::json diagnostics = nlohmann::json::array();
+  std::vector<PoseEstimate> rows;
+  for (size_t i = 0; i < sources.size(); ++i) {
+    summary.tracks += 1;
+    summary.frames += outputs[i].frames;
+    summary.seconds += outputs[i].seconds;
+    rows.insert(rows.end(), outputs[i].rows.begin(), outputs[i].rows.end());
+    summary.bad_frames.insert(summary.bad_frames.end(), outputs[i].bad_frames.begin(),
+                              outputs[i].bad_frames.end());
+    diagnostics.push_back({{"scene_id", sources[i].scene_id},
+                           {"obj_id", sources[i].obj_id},
+                           {"frames", outputs[i].diagnostics}});
+  }
+  summary.rows = FinishRows(std::move(rows));
+  if (options.all_modes && !options.framewise) {
+    for (const auto& [mode, name] :
+         {std::pair{OutputMode::kCausal, "causal"}, std::pair{OutputMode::kSmooth, "smooth"},
+          std::pair{OutputMode::kViterbi, "viterbi"}}) {
+      std::vector<PoseEstimate> mode_rows;
+      for (TrackOutput& o : outputs) {
+        mode_rows.insert(mode_rows.end(), o.mode_rows[mode].begin(), o.mode_rows[mode].end());
+      }
+      WriteResultsCsv(FinishRows(std::move(mode_rows)), ModeOutputPath(options.out, name));
+    }
+  }
+  WriteResultsCsv(summary.rows, options.out);
+  if (options.diagnostics_json) WriteFileAtomically(*options.diagnostics_json, diagnostics.dump(1));
+  return summary;
+}
+
+}  // namespace
+
+TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
+  CheckJobOptions(options);
   const std::vector<TrackSource> sources =
       IsYcbInEoatFolder(options.dataset) ? YcbSources(options) : BopSources(options);
   // Check every mesh before any tracking so that bad input fails fast.
@@ -707,21 +848,15 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   job.tracker.frame.num_threads = std::max(1, options.threads / track_threads);
 
   std::vector<TrackOutput> outputs(sources.size());
+  // Every track runs; the first failed one (in source order) is reported.
   std::vector<std::exception_ptr> errors(sources.size());
-  std::atomic<size_t> next{0};
-  auto worker = [&] {
-    for (size_t i = next++; i < sources.size(); i = next++) {
-      try {
-        outputs[i] = RunOneTrack(job, sources[i], on_frame, on_bad_frame, masks_staging);
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
+  ParallelFor(static_cast<int>(sources.size()), track_threads, [&](int i) {
+    try {
+      outputs[i] = RunOneTrack(job, sources[i], on_frame, on_bad_frame, masks_staging);
+    } catch (...) {
+      errors[i] = std::current_exception();
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < track_threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+  });
   for (const auto& e : errors) {
     if (!e) continue;
     if (masks_staging) fs::remove_all(*masks_staging);
@@ -734,66 +869,10 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     }
     fs::remove_all(*masks_staging);
   }
-  // Every track succeeded: now the per-frame files (each written atomically).
-  for (const auto& dir : {options.poses_dir, options.overlay_dir}) {
-    if (dir) fs::create_directories(*dir);
-  }
-  for (size_t i = 0; i < sources.size(); ++i) {
-    const TrackSource& src = sources[i];
-    for (const FrameOutput& f : outputs[i].frame_outputs) {
-      const std::string stem = FrameFileName(src, f.k, "");
-      if (options.poses_dir) {
-        WriteMatrix4Txt(f.cam_from_model.ToMatrix(), *options.poses_dir / (stem + ".txt"));
-      }
-      if (options.overlay_dir) {
-        cv::Mat bgr = src.load(f.k).bgr;
-        DrawOverlay(bgr, f.camera, f.cam_from_obj, outputs[i].bbox, outputs[i].diameter_m,
-                    f.confidence);
-        WriteColorImage(bgr, *options.overlay_dir / (stem + ".png"));
-      }
-    }
-  }
+  WriteFrameFiles(options, sources, outputs);
   if (options.progress) progress.Finish();
 
-  TrackJobSummary summary;
-  nlohmann::json diagnostics = nlohmann::json::array();
-  std::vector<PoseEstimate> rows;
-  for (size_t i = 0; i < sources.size(); ++i) {
-    summary.tracks += 1;
-    summary.frames += outputs[i].frames;
-    summary.seconds += outputs[i].seconds;
-    rows.insert(rows.end(), outputs[i].rows.begin(), outputs[i].rows.end());
-    summary.bad_frames.insert(summary.bad_frames.end(), outputs[i].bad_frames.begin(),
-                              outputs[i].bad_frames.end());
-    diagnostics.push_back({{"scene_id", sources[i].scene_id},
-                           {"obj_id", sources[i].obj_id},
-                           {"frames", outputs[i].diagnostics}});
-  }
-  // One time per image (BOP convention) and (scene, image, object) order, for each output.
-  auto finish_rows = [](std::vector<PoseEstimate> rows) {
-    std::map<std::pair<int, int>, double> time_of_image;
-    for (const PoseEstimate& r : rows) time_of_image[{r.scene_id, r.im_id}] += r.time_s;
-    for (PoseEstimate& r : rows) r.time_s = time_of_image[{r.scene_id, r.im_id}];
-    std::stable_sort(rows.begin(), rows.end(), [](const PoseEstimate& a, const PoseEstimate& b) {
-      return std::tie(a.scene_id, a.im_id, a.obj_id) < std::tie(b.scene_id, b.im_id, b.obj_id);
-    });
-    return rows;
-  };
-  summary.rows = finish_rows(std::move(rows));
-  if (options.all_modes && !options.framewise) {
-    for (const auto& [mode, name] :
-         {std::pair{OutputMode::kCausal, "causal"}, std::pair{OutputMode::kSmooth, "smooth"},
-          std::pair{OutputMode::kViterbi, "viterbi"}}) {
-      std::vector<PoseEstimate> mode_rows;
-      for (TrackOutput& o : outputs) {
-        mode_rows.insert(mode_rows.end(), o.mode_rows[mode].begin(), o.mode_rows[mode].end());
-      }
-      WriteResultsCsv(finish_rows(std::move(mode_rows)), ModeOutputPath(options.out, name));
-    }
-  }
-  WriteResultsCsv(summary.rows, options.out);
-  if (options.diagnostics_json) WriteFileAtomically(*options.diagnostics_json, diagnostics.dump(1));
-  return summary;
+  return WriteResults(options, sources, outputs);
 }
 
 }  // namespace grcpose::app

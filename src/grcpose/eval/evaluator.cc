@@ -1,7 +1,6 @@
 #include "grcpose/eval/evaluator.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -13,6 +12,7 @@
 #include <tuple>
 
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
 #include "grcpose/core/rng.h"
 #include "grcpose/eval/pose_errors.h"
 #include "grcpose/eval/scoring.h"
@@ -321,54 +321,13 @@ int ImageWidthOf(const BopPaths& paths, int scene_id, int im_id, double depth_sc
                    "--im-width");
 }
 
-}  // namespace
+using TargetsByImage = std::map<int, std::map<int, std::map<int, int>>>;  // scene, im, obj
 
-std::string EvalOptions::Validate() const {
-  if (split.empty()) return "split must not be empty";
-  if (models_dir.empty()) return "models_dir must not be empty";
-  if (im_width < 0) return "im_width must be >= 0 (0 = from the first image)";
-  if (threads < 0) return "threads must be >= 0 (0 = all cores)";
-  if (bootstrap_samples < 0) return "bootstrap_samples must be >= 0";
-  if (!(vsd_delta_mm > 0) || !std::isfinite(vsd_delta_mm)) return "vsd_delta_mm must be > 0";
-  if (!(max_sym_disc_step > 0) || !(max_sym_disc_step <= 1)) {
-    return "max_sym_disc_step must be in (0, 1]";
-  }
-  return {};
-}
-
-EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate>& estimates,
-                    const EvalOptions& options) {
-  if (const std::string why = options.Validate(); !why.empty()) throw OptionsError(why);
-  EvalReport report;
-  EvalSettings& settings = report.settings;
-  settings.dataset = dataset_root;
-  settings.split = options.split;
-  settings.models_dir = options.models_dir;
-  settings.vsd_requested = options.vsd;
-  settings.vsd_delta_mm = options.vsd_delta_mm;
-  settings.max_sym_disc_step = options.max_sym_disc_step;
-  settings.bootstrap_samples = options.bootstrap_samples;
-  settings.seed = options.seed;
-
-  BopPaths paths;
-  paths.root = dataset_root;
-  paths.split = options.split;
-  if (!fs::is_directory(dataset_root)) throw InputError(dataset_root, "dataset folder not found");
-  if (!fs::is_directory(dataset_root / options.split)) {
-    throw InputError(dataset_root / options.split, "split folder not found");
-  }
-
-  // Targets organised as eval_calc_errors does (a repeated (scene, image, object) replaces the
-  // earlier entry).
-  const std::vector<TestTarget> target_rows = LoadTargets(paths, options, settings);
-  std::map<int, std::map<int, std::map<int, int>>> targets_org;
-  for (const TestTarget& t : target_rows) {
-    targets_org[t.scene_id][t.im_id][t.obj_id] = t.inst_count;
-  }
-  if (targets_org.empty()) throw InputError(settings.targets_path, "no targets");
-
-  const fs::path models_info_path = paths.ModelsInfoPath(options.models_dir);
-  const ModelsInfo models_info = ReadModelsInfo(models_info_path);
+// Every estimate's object and every target's object must be in models_info. Returns the
+// target objects.
+std::set<int> CheckObjects(const std::vector<PoseEstimate>& estimates,
+                           const TargetsByImage& targets_org, const ModelsInfo& models_info,
+                           const fs::path& models_info_path, const EvalOptions& options) {
   for (const PoseEstimate& est : estimates) {
     if (!models_info.count(est.obj_id)) {
       throw InputError(ResultsName(options), "estimate for object " + std::to_string(est.obj_id) +
@@ -391,14 +350,19 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
     }
   }
 
-  // Estimates by (scene, image, object) in file order.
+  return target_obj_ids;
+}
+
+// Image tasks with their targets, valid GT and kept estimates (by (scene, image, object) in
+// file order).
+std::vector<ImageTask> BuildImageTasks(const BopPaths& paths, const TargetsByImage& targets_org,
+                                       const std::vector<PoseEstimate>& estimates) {
   std::map<std::tuple<int, int, int>, std::vector<size_t>> ests_org;
   for (size_t i = 0; i < estimates.size(); ++i) {
     const PoseEstimate& e = estimates[i];
     ests_org[{e.scene_id, e.im_id, e.obj_id}].push_back(i);
   }
 
-  // Image tasks with their targets, valid GT and kept estimates.
   std::vector<ImageTask> tasks;
   for (const auto& [scene_id, ims] : targets_org) {
     const fs::path scene_dir = paths.SceneDir(scene_id);
@@ -457,11 +421,13 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
       tasks.push_back(std::move(task));
     }
   }
-  report.num_targets = static_cast<int64_t>(target_rows.size());
-  report.num_target_images = static_cast<int64_t>(tasks.size());
-  report.num_estimates_input = static_cast<int64_t>(estimates.size());
+  return tasks;
+}
 
-  // VSD needs the scene depth of every target image.
+// VSD needs the scene depth of every target image: without any it is skipped (a notice),
+// with only some it is an error.
+bool VsdEvaluable(const EvalOptions& options, const std::vector<ImageTask>& tasks,
+                  EvalReport& report) {
   bool vsd = options.vsd;
   if (!options.vsd) {
     report.notices.push_back("VSD disabled by option; AR = mean(AR_MSSD, AR_MSPD)");
@@ -486,120 +452,124 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
                        "all, or pass --no-vsd)");
     }
   }
-  report.vsd_evaluated = vsd;
+  return vsd;
+}
 
-  // Objects of the targets.
-  std::map<int, EvalObject> objects;
-  for (const int obj_id : target_obj_ids) {
-    objects.emplace(obj_id, LoadObject(paths, options, obj_id, models_info.at(obj_id), vsd));
-  }
-
-  // Image width for MSPD normalisation (BOP: the dataset's image size).
-  if (options.im_width > 0) {
-    settings.im_width = options.im_width;
-  } else {
-    settings.im_width =
-        ImageWidthOf(paths, tasks.front().scene_id, tasks.front().im_id, tasks.front().depth_scale);
-    settings.im_width_from_image = true;
-  }
-  const double mspd_factor = 640.0 / static_cast<double>(settings.im_width);
-
-  // Errors, in parallel over images; each image writes only its own task.
+// Errors, in parallel over images; each image writes only its own task. The first failed
+// image (in task order) is rethrown once all are done.
+void ComputeErrors(std::vector<ImageTask>& tasks, const std::map<int, EvalObject>& objects,
+                   bool vsd, const EvalOptions& options) {
   const std::array<double, kNumTh> taus = BopFractionThresholds();
   int threads =
       options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::clamp(threads, 1, std::max<int>(1, static_cast<int>(tasks.size())));
   std::vector<std::exception_ptr> failures(tasks.size());
-  std::atomic<size_t> next{0};
   size_t done = 0;
   std::mutex progress_mutex;
-  const auto worker = [&]() {
-    for (size_t i = next++; i < tasks.size(); i = next++) {
-      try {
-        ProcessImage(tasks[i], objects, vsd, options.vsd_delta_mm, taus);
-      } catch (...) {
-        failures[i] = std::current_exception();
-      }
-      if (options.progress) {
-        const std::lock_guard<std::mutex> lock(progress_mutex);
-        options.progress(++done, tasks.size());
-      }
+  ParallelFor(static_cast<int>(tasks.size()), threads, [&](int i) {
+    try {
+      ProcessImage(tasks[i], objects, vsd, options.vsd_delta_mm, taus);
+    } catch (...) {
+      failures[i] = std::current_exception();
     }
-  };
-  if (threads == 1) {
-    worker();
-  } else {
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-    for (std::thread& t : pool) t.join();
-  }
+    if (options.progress) {
+      const std::lock_guard<std::mutex> lock(progress_mutex);
+      options.progress(++done, tasks.size());
+    }
+  });
   for (const std::exception_ptr& failure : failures) {
     if (failure) std::rethrow_exception(failure);
   }
+}
 
-  // Reduction in (scene, image, object) order.
+// The counts and per-instance lists of one target; its normalised MSSD and MSPD per pair.
+Tally TallyTarget(const TargetTask& target, const EvalObject& obj, bool vsd, double mspd_factor,
+                  std::vector<double>& mssd, std::vector<double>& mspd) {
   const std::array<double, kNumTh> fraction_th = BopFractionThresholds();
   const std::array<double, kNumTh> mspd_th = BopMspdThresholdsPx();
+  const int ne = static_cast<int>(target.kept.size());
+  const int ng = static_cast<int>(target.valid_gt_ids.size());
+  const size_t pairs = target.errors.size();
+  Tally t;
+  t.gt = ng;
+  t.estimates = ne;
+  // eval_calc_scores normalisation: e / diameter, (640 / width) * e.
+  mssd.assign(pairs, 0.0);
+  mspd.assign(pairs, 0.0);
+  std::vector<double> vsd_tau(pairs);
+  for (size_t i = 0; i < pairs; ++i) {
+    mssd[i] = target.errors[i].mssd_mm / obj.diameter_mm;
+    mspd[i] = mspd_factor * target.errors[i].mspd_px;
+  }
+  for (int k = 0; k < kNumTh; ++k) {
+    t.mssd_tp[k] = CountMatches(mssd, ne, ng, fraction_th[k]);
+    t.mspd_tp[k] = CountMatches(mspd, ne, ng, mspd_th[k]);
+  }
+  if (vsd) {
+    for (int tau = 0; tau < kNumTh; ++tau) {
+      for (size_t i = 0; i < pairs; ++i) vsd_tau[i] = target.errors[i].vsd[tau];
+      for (int k = 0; k < kNumTh; ++k) {
+        t.vsd_tp[tau * kNumTh + k] = CountMatches(vsd_tau, ne, ng, fraction_th[k]);
+      }
+    }
+  }
+  for (int g = 0; g < ng; ++g) {
+    const int e = target.assigned[g];
+    if (e < 0) {
+      ++t.missing;
+      t.add_m.push_back(kInf);
+      t.adds_m.push_back(kInf);
+      continue;
+    }
+    const PairErrors& pe = target.errors[static_cast<size_t>(e) * ng + g];
+    t.add_m.push_back(pe.add_raw_mm / 1000.0);  // the AUC is not gated
+    t.adds_m.push_back(pe.adds_raw_mm / 1000.0);
+    const double add_for_object = obj.symmetric ? pe.adds_mm : pe.add_mm;
+    if (add_for_object / obj.diameter_mm < 0.1) ++t.add01d_ok;
+    t.re_deg.push_back(pe.re_deg);
+    t.te_cm.push_back(pe.te_mm / 10.0);
+  }
+  return t;
+}
+
+// Motion key: the top estimate against the track's instance (the lowest valid gt_id).
+MotionKey MotionKeyOf(const TargetTask& target, const std::vector<double>& mssd,
+                      const std::vector<double>& mspd) {
+  const int ne = static_cast<int>(target.kept.size());
+  const int ng = static_cast<int>(target.valid_gt_ids.size());
+  MotionKey key;
+  if (ne > 0 && ng > 0) {
+    key.has_estimate = true;
+    key.mssd_norm = mssd[0];
+    key.mspd_norm = mspd[0];
+    key.est = target.est_poses[0];
+    key.gt = target.gt_poses[0];
+  }
+  return key;
+}
+
+// Tallies overall, per object and per scene; reduction in (scene, image, object) order, then
+// the Motion pairs of each (scene, object) track.
+struct Tallies {
   Tally overall;
   std::map<int, Tally> per_object, per_scene;
+};
+
+Tallies Reduce(const std::vector<ImageTask>& tasks, const std::map<int, EvalObject>& objects,
+               bool vsd, double mspd_factor) {
+  Tallies out;
+  Tally& overall = out.overall;
+  std::map<int, Tally>& per_object = out.per_object;
+  std::map<int, Tally>& per_scene = out.per_scene;
   std::map<std::pair<int, int>, std::vector<MotionKey>> tracks;  // (scene, obj) -> keys by im
   for (const ImageTask& task : tasks) {
     for (const TargetTask& target : task.targets) {
-      const EvalObject& obj = objects.at(target.obj_id);
-      const int ne = static_cast<int>(target.kept.size());
-      const int ng = static_cast<int>(target.valid_gt_ids.size());
-      const size_t pairs = target.errors.size();
-      Tally t;
-      t.gt = ng;
-      t.estimates = ne;
-      // eval_calc_scores normalisation: e / diameter, (640 / width) * e.
-      std::vector<double> mssd(pairs), mspd(pairs), vsd_tau(pairs);
-      for (size_t i = 0; i < pairs; ++i) {
-        mssd[i] = target.errors[i].mssd_mm / obj.diameter_mm;
-        mspd[i] = mspd_factor * target.errors[i].mspd_px;
-      }
-      for (int k = 0; k < kNumTh; ++k) {
-        t.mssd_tp[k] = CountMatches(mssd, ne, ng, fraction_th[k]);
-        t.mspd_tp[k] = CountMatches(mspd, ne, ng, mspd_th[k]);
-      }
-      if (vsd) {
-        for (int tau = 0; tau < kNumTh; ++tau) {
-          for (size_t i = 0; i < pairs; ++i) vsd_tau[i] = target.errors[i].vsd[tau];
-          for (int k = 0; k < kNumTh; ++k) {
-            t.vsd_tp[tau * kNumTh + k] = CountMatches(vsd_tau, ne, ng, fraction_th[k]);
-          }
-        }
-      }
-      for (int g = 0; g < ng; ++g) {
-        const int e = target.assigned[g];
-        if (e < 0) {
-          ++t.missing;
-          t.add_m.push_back(kInf);
-          t.adds_m.push_back(kInf);
-          continue;
-        }
-        const PairErrors& pe = target.errors[static_cast<size_t>(e) * ng + g];
-        t.add_m.push_back(pe.add_raw_mm / 1000.0);  // the AUC is not gated
-        t.adds_m.push_back(pe.adds_raw_mm / 1000.0);
-        const double add_for_object = obj.symmetric ? pe.adds_mm : pe.add_mm;
-        if (add_for_object / obj.diameter_mm < 0.1) ++t.add01d_ok;
-        t.re_deg.push_back(pe.re_deg);
-        t.te_cm.push_back(pe.te_mm / 10.0);
-      }
+      std::vector<double> mssd, mspd;
+      const Tally t = TallyTarget(target, objects.at(target.obj_id), vsd, mspd_factor, mssd, mspd);
       overall.Merge(t);
       per_object[target.obj_id].Merge(t);
       per_scene[task.scene_id].Merge(t);
-
-      // Motion key: the top estimate against the track's instance (the lowest valid gt_id).
-      MotionKey key;
-      if (ne > 0 && ng > 0) {
-        key.has_estimate = true;
-        key.mssd_norm = mssd[0];
-        key.mspd_norm = mspd[0];
-        key.est = target.est_poses[0];
-        key.gt = target.gt_poses[0];
-      }
-      tracks[{task.scene_id, target.obj_id}].push_back(key);
+      tracks[{task.scene_id, target.obj_id}].push_back(MotionKeyOf(target, mssd, mspd));
     }
   }
   for (const auto& [track, keys] : tracks) {
@@ -614,14 +584,12 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
     per_object[obj_id].MergeCounts(m);
     per_scene[scene_id].MergeCounts(m);
   }
+  return out;
+}
 
-  report.overall = Finalize(overall, vsd);
-  for (const auto& [obj_id, t] : per_object) report.per_object[obj_id] = Finalize(t, vsd);
-  for (const auto& [scene_id, t] : per_scene) report.per_scene[scene_id] = Finalize(t, vsd);
-  report.num_estimates_evaluated = overall.estimates;
-  report.num_estimates_ignored = report.num_estimates_input - overall.estimates;
-
-  // Percentile bootstrap over scenes (resampled with replacement).
+// Percentile bootstrap over scenes (resampled with replacement).
+void Bootstrap(const std::map<int, Tally>& per_scene, bool vsd, const EvalOptions& options,
+               EvalReport& report) {
   if (options.bootstrap_samples > 0 && !per_scene.empty()) {
     std::vector<const Tally*> scenes;
     for (const auto& [scene_id, t] : per_scene) scenes.push_back(&t);
@@ -640,8 +608,10 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
     report.ar_ci95 = IntervalOf(ar_samples);
     report.motion50_ci95 = IntervalOf(motion_samples);
   }
+}
 
-  // BOP's average time per image: every CSV row counts; -1 if any time is unknown.
+// BOP's average time per image: every CSV row counts; -1 if any time is unknown.
+double AverageTimePerImage(const std::vector<PoseEstimate>& estimates) {
   std::map<std::pair<int, int>, double> times;
   std::vector<double> time_values;
   bool times_available = !estimates.empty();
@@ -654,7 +624,99 @@ EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate
       time_values.push_back(e.time_s);
     }
   }
-  report.average_time_per_image_s = times_available ? NumpyMean(time_values) : -1.0;
+  return times_available ? NumpyMean(time_values) : -1.0;
+}
+
+}  // namespace
+
+std::string EvalOptions::Validate() const {
+  if (split.empty()) return "split must not be empty";
+  if (models_dir.empty()) return "models_dir must not be empty";
+  if (im_width < 0) return "im_width must be >= 0 (0 = from the first image)";
+  if (threads < 0) return "threads must be >= 0 (0 = all cores)";
+  if (bootstrap_samples < 0) return "bootstrap_samples must be >= 0";
+  if (!(vsd_delta_mm > 0) || !std::isfinite(vsd_delta_mm)) return "vsd_delta_mm must be > 0";
+  if (!(max_sym_disc_step > 0) || !(max_sym_disc_step <= 1)) {
+    return "max_sym_disc_step must be in (0, 1]";
+  }
+  return {};
+}
+
+EvalReport Evaluate(const fs::path& dataset_root, const std::vector<PoseEstimate>& estimates,
+                    const EvalOptions& options) {
+  if (const std::string why = options.Validate(); !why.empty()) throw OptionsError(why);
+  EvalReport report;
+  EvalSettings& settings = report.settings;
+  settings.dataset = dataset_root;
+  settings.split = options.split;
+  settings.models_dir = options.models_dir;
+  settings.vsd_requested = options.vsd;
+  settings.vsd_delta_mm = options.vsd_delta_mm;
+  settings.max_sym_disc_step = options.max_sym_disc_step;
+  settings.bootstrap_samples = options.bootstrap_samples;
+  settings.seed = options.seed;
+
+  BopPaths paths;
+  paths.root = dataset_root;
+  paths.split = options.split;
+  if (!fs::is_directory(dataset_root)) throw InputError(dataset_root, "dataset folder not found");
+  if (!fs::is_directory(dataset_root / options.split)) {
+    throw InputError(dataset_root / options.split, "split folder not found");
+  }
+
+  // Targets organised as eval_calc_errors does (a repeated (scene, image, object) replaces the
+  // earlier entry).
+  const std::vector<TestTarget> target_rows = LoadTargets(paths, options, settings);
+  TargetsByImage targets_org;
+  for (const TestTarget& t : target_rows) {
+    targets_org[t.scene_id][t.im_id][t.obj_id] = t.inst_count;
+  }
+  if (targets_org.empty()) throw InputError(settings.targets_path, "no targets");
+
+  const fs::path models_info_path = paths.ModelsInfoPath(options.models_dir);
+  const ModelsInfo models_info = ReadModelsInfo(models_info_path);
+  const std::set<int> target_obj_ids =
+      CheckObjects(estimates, targets_org, models_info, models_info_path, options);
+
+  std::vector<ImageTask> tasks = BuildImageTasks(paths, targets_org, estimates);
+  report.num_targets = static_cast<int64_t>(target_rows.size());
+  report.num_target_images = static_cast<int64_t>(tasks.size());
+  report.num_estimates_input = static_cast<int64_t>(estimates.size());
+
+  const bool vsd = VsdEvaluable(options, tasks, report);
+  report.vsd_evaluated = vsd;
+
+  // Objects of the targets.
+  std::map<int, EvalObject> objects;
+  for (const int obj_id : target_obj_ids) {
+    objects.emplace(obj_id, LoadObject(paths, options, obj_id, models_info.at(obj_id), vsd));
+  }
+
+  // Image width for MSPD normalisation (BOP: the dataset's image size).
+  if (options.im_width > 0) {
+    settings.im_width = options.im_width;
+  } else {
+    settings.im_width =
+        ImageWidthOf(paths, tasks.front().scene_id, tasks.front().im_id, tasks.front().depth_scale);
+    settings.im_width_from_image = true;
+  }
+  const double mspd_factor = 640.0 / static_cast<double>(settings.im_width);
+
+  ComputeErrors(tasks, objects, vsd, options);
+
+  const Tallies tallies = Reduce(tasks, objects, vsd, mspd_factor);
+  const Tally& overall = tallies.overall;
+  const std::map<int, Tally>& per_object = tallies.per_object;
+  const std::map<int, Tally>& per_scene = tallies.per_scene;
+  report.overall = Finalize(overall, vsd);
+  for (const auto& [obj_id, t] : per_object) report.per_object[obj_id] = Finalize(t, vsd);
+  for (const auto& [scene_id, t] : per_scene) report.per_scene[scene_id] = Finalize(t, vsd);
+  report.num_estimates_evaluated = overall.estimates;
+  report.num_estimates_ignored = report.num_estimates_input - overall.estimates;
+
+  Bootstrap(per_scene, vsd, options, report);
+
+  report.average_time_per_image_s = AverageTimePerImage(estimates);
   return report;
 }
 

@@ -6,9 +6,9 @@
 #include <array>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
 #include "grcpose/io/npy.h"
 
 namespace grcpose {
@@ -198,18 +198,14 @@ std::vector<float> SmoothBlocks(const std::vector<float>& in, int rows, int cols
   return out;
 }
 
-}  // namespace
+// The crop's colour (CV_32FC3 in [0, 1], premultiplied by the support when masking the
+// background), support weight and gradient magnitude and angle (in [0, 2 pi)).
+struct CropImages {
+  cv::Mat color, weight, magnitude, angle;
+};
 
-DenseDescriptors BuiltinDescriptorExtractor::Extract(const cv::Mat& bgr, const cv::Mat& mask,
-                                                     int index) const {
-  CheckImageAndMask(bgr, mask, index);
-  constexpr int kBins = 8;
-  const int n = options_.crop_size_px;
-  const int block = options_.cell_size_px / 2;  // one SIFT spatial bin
-  const int nb = n / block;                     // blocks per side
-  const int nc = n / options_.cell_size_px;     // cells per side
-
-  const MaskCrop crop = ComputeMaskCrop(mask, bgr.size(), options_.crop_enlargement);
+CropImages PrepareCrop(const BuiltinDescriptorOptions& options, const cv::Mat& bgr,
+                       const cv::Mat& mask, const MaskCrop& crop, int n) {
   cv::Mat support8;  // where the crop has object (mask) or at least image content
   if (mask.empty()) {
     support8 = cv::Mat(bgr.size(), CV_8U, cv::Scalar(255));
@@ -223,80 +219,99 @@ DenseDescriptors BuiltinDescriptorExtractor::Extract(const cv::Mat& bgr, const c
   crop_bgr.convertTo(color, CV_32F, 1.0 / 255.0);
   cv::Mat weight;
   crop_support.convertTo(weight, CV_32F, 1.0 / 255.0);
-  if (options_.mask_background && !mask.empty()) {
+  if (options.mask_background && !mask.empty()) {
     cv::Mat weight3;
     cv::merge(std::vector<cv::Mat>{weight, weight, weight}, weight3);
     color = color.mul(weight3);
   }
   cv::Mat grey;
   cv::cvtColor(color, grey, cv::COLOR_BGR2GRAY);
-  if (options_.gradient_blur_sigma_px > 0.0) {
-    cv::GaussianBlur(grey, grey, cv::Size(0, 0), options_.gradient_blur_sigma_px);
+  if (options.gradient_blur_sigma_px > 0.0) {
+    cv::GaussianBlur(grey, grey, cv::Size(0, 0), options.gradient_blur_sigma_px);
   }
   cv::Mat gx, gy, magnitude, angle;
   cv::Sobel(grey, gx, CV_32F, 1, 0, 1);  // central differences I(x+1) - I(x-1)
   cv::Sobel(grey, gy, CV_32F, 0, 1, 1);
   cv::cartToPolar(gx, gy, magnitude, angle, false);  // angle in [0, 2 pi)
 
-  // Per block: 8 orientation bins (linear interpolation in angle), colour sums
-  // (c1 w, c2 w, w) and mask coverage.
-  std::vector<float> orient(static_cast<size_t>(nb) * nb * kBins, 0.0f);
-  std::vector<float> chroma(static_cast<size_t>(nb) * nb * 3, 0.0f);
-  std::vector<float> coverage(static_cast<size_t>(nb) * nb, 0.0f);
+  return CropImages{color, weight, magnitude, angle};
+}
+
+// Per block: 8 orientation bins (linear interpolation in angle), colour sums (c1 w, c2 w, w)
+// and mask coverage.
+struct BlockSums {
+  std::vector<float> orient, chroma, coverage;
+};
+
+// Each block row is accumulated by exactly one worker, pixel rows in order, so the sums do not
+// depend on the number of workers.
+BlockSums AccumulateBlocks(const CropImages& images, int n, int block, int num_threads) {
+  constexpr int kBins = 8;
+  const int nb = n / block;
+  BlockSums sums;
+  std::vector<float>& orient = sums.orient;
+  std::vector<float>& chroma = sums.chroma;
+  std::vector<float>& coverage = sums.coverage;
+  orient.assign(static_cast<size_t>(nb) * nb * kBins, 0.0f);
+  chroma.assign(static_cast<size_t>(nb) * nb * 3, 0.0f);
+  coverage.assign(static_cast<size_t>(nb) * nb, 0.0f);
+  const cv::Mat& magnitude = images.magnitude;
+  const cv::Mat& angle = images.angle;
+  const cv::Mat& color = images.color;
+  const cv::Mat& weight = images.weight;
   const float bins_per_radian = static_cast<float>(kBins / (2.0 * M_PI));
   const float inv_sqrt2 = static_cast<float>(1.0 / std::sqrt(2.0));
   const float inv_sqrt6 = static_cast<float>(1.0 / std::sqrt(6.0));
-  // Each block row is accumulated by exactly one worker, pixel rows in order, so the sums do
-  // not depend on the number of workers.
-  auto accumulate_block_rows = [&](int first_block_row, int stride) {
-    for (int by0 = first_block_row; by0 < nb; by0 += stride) {
-      for (int y = by0 * block; y < (by0 + 1) * block; ++y) {
-        const float* mag_row = magnitude.ptr<float>(y);
-        const float* ang_row = angle.ptr<float>(y);
-        const cv::Vec3f* col_row = color.ptr<cv::Vec3f>(y);
-        const float* w_row = weight.ptr<float>(y);
-        const int by = y / block;
-        for (int x = 0; x < n; ++x) {
-          const int bx = x / block;
-          const size_t b = static_cast<size_t>(by) * nb + bx;
-          const float m = mag_row[x];
-          if (m > 0.0f) {
-            float f = ang_row[x] * bins_per_radian;
-            int b0 = static_cast<int>(f);
-            const float w1 = f - b0;
-            b0 = b0 % kBins;
-            const int b1 = (b0 + 1) % kBins;
-            orient[b * kBins + b0] += m * (1.0f - w1);
-            orient[b * kBins + b1] += m * w1;
-          }
-          const float wm = w_row[x];
-          coverage[b] += wm;
-          const cv::Vec3f& c = col_row[x];  // B, G, R
-          const float sum = c[0] + c[1] + c[2];
-          if (wm > 0.0f && sum > 1e-4f) {
-            // Opponent chromaticity: invariant to intensity scaling (and to premultiplication by
-            // the soft mask, which scales all channels alike); dark pixels count less.
-            const float w = wm * std::min(1.0f, sum / 0.15f);
-            const float inv = 1.0f / sum;
-            chroma[b * 3 + 0] += w * (c[2] - c[1]) * inv * inv_sqrt2;
-            chroma[b * 3 + 1] += w * (c[2] + c[1] - 2.0f * c[0]) * inv * inv_sqrt6;
-            chroma[b * 3 + 2] += w;
-          }
+  auto accumulate_block_row = [&](int by0) {
+    for (int y = by0 * block; y < (by0 + 1) * block; ++y) {
+      const float* mag_row = magnitude.ptr<float>(y);
+      const float* ang_row = angle.ptr<float>(y);
+      const cv::Vec3f* col_row = color.ptr<cv::Vec3f>(y);
+      const float* w_row = weight.ptr<float>(y);
+      const int by = y / block;
+      for (int x = 0; x < n; ++x) {
+        const int bx = x / block;
+        const size_t b = static_cast<size_t>(by) * nb + bx;
+        const float m = mag_row[x];
+        if (m > 0.0f) {
+          float f = ang_row[x] * bins_per_radian;
+          int b0 = static_cast<int>(f);
+          const float w1 = f - b0;
+          b0 = b0 % kBins;
+          const int b1 = (b0 + 1) % kBins;
+          orient[b * kBins + b0] += m * (1.0f - w1);
+          orient[b * kBins + b1] += m * w1;
+        }
+        const float wm = w_row[x];
+        coverage[b] += wm;
+        const cv::Vec3f& c = col_row[x];  // B, G, R
+        const float sum = c[0] + c[1] + c[2];
+        if (wm > 0.0f && sum > 1e-4f) {
+          // Opponent chromaticity: invariant to intensity scaling (and to premultiplication by
+          // the soft mask, which scales all channels alike); dark pixels count less.
+          const float w = wm * std::min(1.0f, sum / 0.15f);
+          const float inv = 1.0f / sum;
+          chroma[b * 3 + 0] += w * (c[2] - c[1]) * inv * inv_sqrt2;
+          chroma[b * 3 + 1] += w * (c[2] + c[1] - 2.0f * c[0]) * inv * inv_sqrt6;
+          chroma[b * 3 + 2] += w;
         }
       }
     }
   };
-  const int workers = std::clamp(options_.num_threads, 1, nb);
-  if (workers == 1) {
-    accumulate_block_rows(0, 1);
-  } else {
-    std::vector<std::thread> threads;
-    for (int w = 1; w < workers; ++w) threads.emplace_back(accumulate_block_rows, w, workers);
-    accumulate_block_rows(0, workers);
-    for (std::thread& t : threads) t.join();
-  }
-  const std::vector<float> smooth = SmoothBlocks(orient, nb, nb, kBins);
+  ParallelFor(nb, num_threads, accumulate_block_row);
+  return sums;
+}
 
+// The descriptor of every cell from its 4x4 smoothed blocks (SIFT layout, Lowe's
+// normalisation) and its quadrants' chromaticity.
+void FillCells(const BuiltinDescriptorOptions& options, const BlockSums& sums,
+               const std::vector<float>& smooth, int nb, int block, DenseDescriptors& out) {
+  constexpr int kBins = 8;
+  constexpr int kDim = BuiltinDescriptorExtractor::kDim;
+  constexpr int kGradientDim = BuiltinDescriptorExtractor::kGradientDim;
+  const int nc = out.grid_w;
+  const std::vector<float>& coverage = sums.coverage;
+  const std::vector<float>& chroma = sums.chroma;
   // SIFT's Gaussian window (sigma = half the descriptor width) at bin offsets -1.5..1.5 bins.
   std::array<float, 4> window;
   for (int a = 0; a < 4; ++a) {
@@ -305,16 +320,10 @@ DenseDescriptors BuiltinDescriptorExtractor::Extract(const cv::Mat& bgr, const c
   }
   const double window_sum = window[0] + window[1] + window[2] + window[3];
   const double mass_per_unit_gradient = block * block * window_sum * window_sum;
-  const double flat_mass = options_.flat_gradient_threshold * mass_per_unit_gradient;
-  const float color_scale = static_cast<float>(0.5 * options_.color_weight);
-  const float min_coverage = 0.01f * options_.cell_size_px * options_.cell_size_px;
+  const double flat_mass = options.flat_gradient_threshold * mass_per_unit_gradient;
+  const float color_scale = static_cast<float>(0.5 * options.color_weight);
+  const float min_coverage = 0.01f * options.cell_size_px * options.cell_size_px;
 
-  DenseDescriptors out;
-  out.dim = kDim;
-  out.grid_w = out.grid_h = nc;
-  out.data.assign(static_cast<size_t>(nc) * nc * kDim, 0.0f);
-  out.origin = Vec2(crop.x0, crop.y0);
-  out.cell_size = Vec2::Constant(crop.side / nc);
   std::array<float, kGradientDim> g;
   for (int ci = 0; ci < nc; ++ci) {
     for (int cj = 0; cj < nc; ++cj) {
@@ -376,6 +385,30 @@ DenseDescriptors BuiltinDescriptorExtractor::Extract(const cv::Mat& bgr, const c
       cell[kDim - 1] = static_cast<float>(1.0 - fade);
     }
   }
+}
+
+}  // namespace
+
+DenseDescriptors BuiltinDescriptorExtractor::Extract(const cv::Mat& bgr, const cv::Mat& mask,
+                                                     int index) const {
+  CheckImageAndMask(bgr, mask, index);
+  constexpr int kBins = 8;
+  const int n = options_.crop_size_px;
+  const int block = options_.cell_size_px / 2;  // one SIFT spatial bin
+  const int nb = n / block;                     // blocks per side
+  const int nc = n / options_.cell_size_px;     // cells per side
+
+  const MaskCrop crop = ComputeMaskCrop(mask, bgr.size(), options_.crop_enlargement);
+  const CropImages images = PrepareCrop(options_, bgr, mask, crop, n);
+  const BlockSums sums = AccumulateBlocks(images, n, block, options_.num_threads);
+  const std::vector<float> smooth = SmoothBlocks(sums.orient, nb, nb, kBins);
+  DenseDescriptors out;
+  out.dim = kDim;
+  out.grid_w = out.grid_h = nc;
+  out.data.assign(static_cast<size_t>(nc) * nc * kDim, 0.0f);
+  out.origin = Vec2(crop.x0, crop.y0);
+  out.cell_size = Vec2::Constant(crop.side / nc);
+  FillCells(options_, sums, smooth, nb, block, out);
   out.NormalizeCells();
   return out;
 }

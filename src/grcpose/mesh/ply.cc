@@ -216,23 +216,20 @@ std::string ReadWholeFile(const std::filesystem::path& path) {
   return data;
 }
 
-}  // namespace
-
-Mesh ReadPly(const std::filesystem::path& path) {
-  const std::string data = ReadWholeFile(path);
-  try {
-    return ParsePly(data, path);
-  } catch (const std::bad_alloc&) {
-    throw InputError(path, "PLY mesh too large for the available memory");
-  }
-}
-
-Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
-  // Header: ASCII lines up to "end_header".
+// The PLY header: ASCII lines up to "end_header".
+struct PlyHeader {
   std::vector<Element> elements;
   Format format = Format::kAscii;
+  std::string texture_file;  // "comment TextureFile <name>"
+  size_t body_offset = 0;    // first byte after end_header
+};
+
+PlyHeader ParseHeader(std::string_view data, const std::filesystem::path& path) {
+  PlyHeader header;
+  std::vector<Element>& elements = header.elements;
+  Format& format = header.format;
+  std::string& texture_file = header.texture_file;
   bool have_format = false;
-  std::string texture_file;
   size_t pos = 0;
   bool first_line = true;
   bool header_done = false;
@@ -309,11 +306,17 @@ Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
   if (!header_done) throw InputError(path, "PLY header has no end_header");
   if (!have_format) throw InputError(path, "PLY header has no format line");
 
-  // Declared counts against the body: every item of an element needs at least its scalar bytes
-  // (binary) or one character per property (ASCII), so a header cannot make the reader
-  // allocate more than the file can fill.
-  const std::string_view body = data.substr(pos);
-  for (const Element& element : elements) {
+  header.body_offset = pos;
+  return header;
+}
+
+// Declared counts against the body: every item of an element needs at least its scalar bytes
+// (binary) or one character per property (ASCII), so a header cannot make the reader allocate
+// more than the file can fill.
+void CheckDeclaredCounts(const PlyHeader& header, std::string_view body,
+                         const std::filesystem::path& path) {
+  const Format format = header.format;
+  for (const Element& element : header.elements) {
     if (element.count == 0) continue;
     if ((element.name == "vertex" || element.name == "face") && element.count > kMaxPlyItems) {
       throw InputError(path, "PLY element '" + element.name + "' declares " +
@@ -331,138 +334,170 @@ Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
                                  std::to_string(body.size()) + " bytes (truncated file?)");
     }
   }
+}
 
-  BodyReader reader(path, body, format);
+// The vertex element: positions, normals, colours (scaled to [0, 1]) and texture coordinates.
+void ReadVertices(const Element& element, BodyReader& reader, const std::filesystem::path& path,
+                  Mesh& mesh) {
+  std::vector<Slot> slots;
+  std::vector<double> color_scale;
+  bool has_normal = false, has_color = false, has_u = false, has_v = false;
+  int xyz = 0;
+  for (const Property& p : element.properties) {
+    const Slot slot = p.is_list ? Slot::kNone : VertexSlot(p.name);
+    slots.push_back(slot);
+    color_scale.push_back(ColorScale(p.type));
+    has_normal |= slot == Slot::kNx || slot == Slot::kNy || slot == Slot::kNz;
+    has_color |= slot == Slot::kR || slot == Slot::kG || slot == Slot::kB;
+    has_u |= slot == Slot::kU;
+    has_v |= slot == Slot::kV;
+    xyz += (slot == Slot::kX || slot == Slot::kY || slot == Slot::kZ) ? 1 : 0;
+  }
+  if (xyz < 3) throw InputError(path, "PLY vertex element lacks x, y or z");
+  const size_t n = static_cast<size_t>(element.count);
+  mesh.vertices.assign(n, Eigen::Vector3f::Zero());
+  if (has_normal) mesh.vertex_normals.assign(n, Eigen::Vector3f::Zero());
+  if (has_color) mesh.vertex_colors.assign(n, Eigen::Vector3f::Zero());
+  if (has_u && has_v) mesh.vertex_uvs.assign(n, Eigen::Vector2f::Zero());
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t k = 0; k < element.properties.size(); ++k) {
+      const Property& p = element.properties[k];
+      if (p.is_list) {
+        const double count_value = reader.Read(p.count_type, "vertex");
+        if (!(count_value >= 0.0) || count_value > 1e9) {
+          throw InputError(path, "bad PLY list length in element 'vertex'");
+        }
+        const int64_t count = static_cast<int64_t>(count_value);
+        for (int64_t j = 0; j < count; ++j) reader.Read(p.type, "vertex");
+        continue;
+      }
+      const float value = static_cast<float>(reader.Read(p.type, "vertex"));
+      switch (slots[k]) {
+        case Slot::kX:
+          mesh.vertices[i].x() = value;
+          break;
+        case Slot::kY:
+          mesh.vertices[i].y() = value;
+          break;
+        case Slot::kZ:
+          mesh.vertices[i].z() = value;
+          break;
+        case Slot::kNx:
+          mesh.vertex_normals[i].x() = value;
+          break;
+        case Slot::kNy:
+          mesh.vertex_normals[i].y() = value;
+          break;
+        case Slot::kNz:
+          mesh.vertex_normals[i].z() = value;
+          break;
+        case Slot::kR:
+          mesh.vertex_colors[i].x() = value / color_scale[k];
+          break;
+        case Slot::kG:
+          mesh.vertex_colors[i].y() = value / color_scale[k];
+          break;
+        case Slot::kB:
+          mesh.vertex_colors[i].z() = value / color_scale[k];
+          break;
+        case Slot::kU:
+          if (!mesh.vertex_uvs.empty()) mesh.vertex_uvs[i].x() = value;
+          break;
+        case Slot::kV:
+          if (!mesh.vertex_uvs.empty()) mesh.vertex_uvs[i].y() = value;
+          break;
+        case Slot::kNone:
+          break;
+      }
+    }
+  }
+}
+
+// The face element: the index list (or "vertex_index"), fan-triangulated; other face
+// properties (per-wedge texcoord lists, flags) are read and ignored.
+void ReadFaces(const Element& element, BodyReader& reader, const std::filesystem::path& path,
+               Mesh& mesh) {
+  int index_property = -1;
+  for (size_t k = 0; k < element.properties.size(); ++k) {
+    const Property& p = element.properties[k];
+    if (p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index")) {
+      index_property = static_cast<int>(k);
+    }
+  }
+  if (index_property < 0) throw InputError(path, "PLY face element has no vertex_indices");
+  std::vector<int> polygon;
+  for (int64_t i = 0; i < element.count; ++i) {
+    for (size_t k = 0; k < element.properties.size(); ++k) {
+      const Property& p = element.properties[k];
+      if (!p.is_list) {
+        reader.Read(p.type, "face");
+        continue;
+      }
+      const double count_value = reader.Read(p.count_type, "face");
+      if (!(count_value >= 0.0) || count_value > 1e6) {
+        throw InputError(path, "bad PLY face list length");
+      }
+      const int64_t count = static_cast<int64_t>(count_value);
+      polygon.clear();
+      for (int64_t j = 0; j < count; ++j) {
+        const double index = reader.Read(p.type, "face");
+        // Indices beyond int range stay invalid (-1) for CleanMesh to count.
+        polygon.push_back(index >= -2147483648.0 && index <= 2147483647.0 ? static_cast<int>(index)
+                                                                          : -1);
+      }
+      if (static_cast<int>(k) != index_property) continue;
+      // Fan triangulation of convex polygons; lines and points (< 3 indices) are no faces.
+      for (size_t j = 2; j < polygon.size(); ++j) {
+        mesh.faces.emplace_back(polygon[0], polygon[j - 1], polygon[j]);
+      }
+    }
+  }
+}
+
+// Any other element with properties: read and ignored.
+void SkipElement(const Element& element, BodyReader& reader, const std::filesystem::path& path) {
+  for (int64_t i = 0; i < element.count; ++i) {
+    for (const Property& p : element.properties) {
+      if (p.is_list) {
+        const double count_value = reader.Read(p.count_type, element.name.c_str());
+        if (!(count_value >= 0.0) || count_value > 1e9) {
+          throw InputError(path, "bad PLY list length in element '" + element.name + "'");
+        }
+        const int64_t count = static_cast<int64_t>(count_value);
+        for (int64_t j = 0; j < count; ++j) reader.Read(p.type, element.name.c_str());
+      } else {
+        reader.Read(p.type, element.name.c_str());
+      }
+    }
+  }
+}
+
+}  // namespace
+
+Mesh ReadPly(const std::filesystem::path& path) {
+  const std::string data = ReadWholeFile(path);
+  try {
+    return ParsePly(data, path);
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "PLY mesh too large for the available memory");
+  }
+}
+
+Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
+  const PlyHeader header = ParseHeader(data, path);
+  const std::string_view body = data.substr(header.body_offset);
+  CheckDeclaredCounts(header, body, path);
+  BodyReader reader(path, body, header.format);
   Mesh mesh;
   bool saw_vertices = false;
-  for (const Element& element : elements) {
+  for (const Element& element : header.elements) {
     if (element.name == "vertex" && !saw_vertices) {
       saw_vertices = true;
-      std::vector<Slot> slots;
-      std::vector<double> color_scale;
-      bool has_normal = false, has_color = false, has_u = false, has_v = false;
-      int xyz = 0;
-      for (const Property& p : element.properties) {
-        const Slot slot = p.is_list ? Slot::kNone : VertexSlot(p.name);
-        slots.push_back(slot);
-        color_scale.push_back(ColorScale(p.type));
-        has_normal |= slot == Slot::kNx || slot == Slot::kNy || slot == Slot::kNz;
-        has_color |= slot == Slot::kR || slot == Slot::kG || slot == Slot::kB;
-        has_u |= slot == Slot::kU;
-        has_v |= slot == Slot::kV;
-        xyz += (slot == Slot::kX || slot == Slot::kY || slot == Slot::kZ) ? 1 : 0;
-      }
-      if (xyz < 3) throw InputError(path, "PLY vertex element lacks x, y or z");
-      const size_t n = static_cast<size_t>(element.count);
-      mesh.vertices.assign(n, Eigen::Vector3f::Zero());
-      if (has_normal) mesh.vertex_normals.assign(n, Eigen::Vector3f::Zero());
-      if (has_color) mesh.vertex_colors.assign(n, Eigen::Vector3f::Zero());
-      if (has_u && has_v) mesh.vertex_uvs.assign(n, Eigen::Vector2f::Zero());
-      for (size_t i = 0; i < n; ++i) {
-        for (size_t k = 0; k < element.properties.size(); ++k) {
-          const Property& p = element.properties[k];
-          if (p.is_list) {
-            const double count_value = reader.Read(p.count_type, "vertex");
-            if (!(count_value >= 0.0) || count_value > 1e9) {
-              throw InputError(path, "bad PLY list length in element 'vertex'");
-            }
-            const int64_t count = static_cast<int64_t>(count_value);
-            for (int64_t j = 0; j < count; ++j) reader.Read(p.type, "vertex");
-            continue;
-          }
-          const float value = static_cast<float>(reader.Read(p.type, "vertex"));
-          switch (slots[k]) {
-            case Slot::kX:
-              mesh.vertices[i].x() = value;
-              break;
-            case Slot::kY:
-              mesh.vertices[i].y() = value;
-              break;
-            case Slot::kZ:
-              mesh.vertices[i].z() = value;
-              break;
-            case Slot::kNx:
-              mesh.vertex_normals[i].x() = value;
-              break;
-            case Slot::kNy:
-              mesh.vertex_normals[i].y() = value;
-              break;
-            case Slot::kNz:
-              mesh.vertex_normals[i].z() = value;
-              break;
-            case Slot::kR:
-              mesh.vertex_colors[i].x() = value / color_scale[k];
-              break;
-            case Slot::kG:
-              mesh.vertex_colors[i].y() = value / color_scale[k];
-              break;
-            case Slot::kB:
-              mesh.vertex_colors[i].z() = value / color_scale[k];
-              break;
-            case Slot::kU:
-              if (!mesh.vertex_uvs.empty()) mesh.vertex_uvs[i].x() = value;
-              break;
-            case Slot::kV:
-              if (!mesh.vertex_uvs.empty()) mesh.vertex_uvs[i].y() = value;
-              break;
-            case Slot::kNone:
-              break;
-          }
-        }
-      }
+      ReadVertices(element, reader, path, mesh);
     } else if (element.name == "face") {
-      // The index list is "vertex_indices" (or "vertex_index"); other face properties
-      // (per-wedge texcoord lists, flags) are read and ignored.
-      int index_property = -1;
-      for (size_t k = 0; k < element.properties.size(); ++k) {
-        const Property& p = element.properties[k];
-        if (p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index")) {
-          index_property = static_cast<int>(k);
-        }
-      }
-      if (index_property < 0) throw InputError(path, "PLY face element has no vertex_indices");
-      std::vector<int> polygon;
-      for (int64_t i = 0; i < element.count; ++i) {
-        for (size_t k = 0; k < element.properties.size(); ++k) {
-          const Property& p = element.properties[k];
-          if (!p.is_list) {
-            reader.Read(p.type, "face");
-            continue;
-          }
-          const double count_value = reader.Read(p.count_type, "face");
-          if (!(count_value >= 0.0) || count_value > 1e6) {
-            throw InputError(path, "bad PLY face list length");
-          }
-          const int64_t count = static_cast<int64_t>(count_value);
-          polygon.clear();
-          for (int64_t j = 0; j < count; ++j) {
-            const double index = reader.Read(p.type, "face");
-            // Indices beyond int range stay invalid (-1) for CleanMesh to count.
-            polygon.push_back(
-                index >= -2147483648.0 && index <= 2147483647.0 ? static_cast<int>(index) : -1);
-          }
-          if (static_cast<int>(k) != index_property) continue;
-          // Fan triangulation of convex polygons; lines and points (< 3 indices) are no faces.
-          for (size_t j = 2; j < polygon.size(); ++j) {
-            mesh.faces.emplace_back(polygon[0], polygon[j - 1], polygon[j]);
-          }
-        }
-      }
+      ReadFaces(element, reader, path, mesh);
     } else if (!element.properties.empty()) {
-      for (int64_t i = 0; i < element.count; ++i) {
-        for (const Property& p : element.properties) {
-          if (p.is_list) {
-            const double count_value = reader.Read(p.count_type, element.name.c_str());
-            if (!(count_value >= 0.0) || count_value > 1e9) {
-              throw InputError(path, "bad PLY list length in element '" + element.name + "'");
-            }
-            const int64_t count = static_cast<int64_t>(count_value);
-            for (int64_t j = 0; j < count; ++j) reader.Read(p.type, element.name.c_str());
-          } else {
-            reader.Read(p.type, element.name.c_str());
-          }
-        }
-      }
+      SkipElement(element, reader, path);
     }
   }
   if (mesh.vertices.empty()) throw InputError(path, "mesh has no vertices");
@@ -470,8 +505,8 @@ Mesh ParsePly(std::string_view data, const std::filesystem::path& path) {
     const float norm = n.norm();
     if (norm > 0.0f && std::isfinite(norm)) n /= norm;
   }
-  if (!texture_file.empty()) {
-    std::filesystem::path image = texture_file;
+  if (!header.texture_file.empty()) {
+    std::filesystem::path image = header.texture_file;
     if (image.is_relative()) image = path.parent_path() / image;
     mesh.texture = ReadTextureImage(image);
   }

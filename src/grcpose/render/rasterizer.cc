@@ -542,26 +542,18 @@ int64_t FirstFaceWithIndexOutOfRange(const Mesh& mesh) {
 
 inline bool PoseUsable(const Sim3d& pose) { return pose.AllFinite() && pose.scale > 0; }
 
-}  // namespace
-
-RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& camera,
-                     unsigned outputs, const RenderOptions& options) {
-  if (const std::string error = options.Validate(); !error.empty()) {
-    throw OptionsError("RenderOptions: " + error);
-  }
-  if (const std::string error = camera.Validate(); !error.empty()) {
-    throw OptionsError("render camera: " + error);
-  }
-  if (camera.width > kMaxImageSide || camera.height > kMaxImageSide) {
-    throw OptionsError("render camera: image sides must be at most 65536 pixels");
-  }
-  const int width = camera.width, height = camera.height;
-  const size_t num_pixels = static_cast<size_t>(width) * height;
-  const bool want_color = (outputs & kRenderColor) != 0;
-  const bool want_normals = (outputs & kRenderNormals) != 0;
-
-  std::vector<ItemSetup> setups(items.size());
+// The items' meshes checked and laid out in one face and vertex index space.
+struct ItemsSetup {
+  std::vector<ItemSetup> setups;
   int64_t total_faces = 0, total_vertices = 0;
+};
+
+ItemsSetup SetUpItems(const std::vector<RenderItem>& items, bool want_color) {
+  ItemsSetup out;
+  std::vector<ItemSetup>& setups = out.setups;
+  int64_t& total_faces = out.total_faces;
+  int64_t& total_vertices = out.total_vertices;
+  setups.resize(items.size());
   for (size_t k = 0; k < items.size(); ++k) {
     const RenderItem& item = items[k];
     if (item.mesh == nullptr)
@@ -593,110 +585,106 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
     s.has_colors = mesh.HasColors();
     if (s.has_texture) s.texture = TextureAsBgr(mesh.texture, what);
   }
-  if (total_faces > INT32_MAX) throw OptionsError("Render: more than 2^31 faces");
+  return out;
+}
 
-  Scratch& scratch = ThreadScratch();
-  scratch.inv_depth.assign(num_pixels, 0.0f);
-  if (scratch.ids.size() < num_pixels) scratch.ids.resize(num_pixels);
-  if (scratch.points.size() < static_cast<size_t>(total_vertices)) {
-    scratch.points.resize(total_vertices);
-    scratch.screen.resize(total_vertices);
-  }
-  if (scratch.planes.size() < static_cast<size_t>(total_faces)) scratch.planes.resize(total_faces);
-  DepthTarget target{scratch.inv_depth.data(), scratch.ids.data(), width, height,
-                     options.cull_back_faces};
+// One item into the z-buffer: its vertices transformed and projected once, then its faces
+// (large ones rasterized at once, small ones after, in face order).
+void RasterizeItem(const ItemSetup& s, const Sim3d& cam_from_obj, const PinholeCamera& camera,
+                   const RenderOptions& options, const RayToPixels& grid, Scratch& scratch,
+                   DepthTarget& target) {
   const double z_near = options.z_near_m;
-  const RayToPixels grid(camera);
-
-  for (size_t k = 0; k < items.size(); ++k) {
-    const ItemSetup& s = setups[k];
-    const Sim3d& cam_from_obj = items[k].cam_from_obj;
-    if (!PoseUsable(cam_from_obj)) continue;  // a diverged hypothesis renders nothing
-    const Mesh& mesh = *s.mesh;
-    // x_cam = s R x_obj + t, vertices transformed once per render.
-    const Mat3 sr = cam_from_obj.scale * cam_from_obj.rotation;
-    const Vec3& t = cam_from_obj.translation;
-    render_detail::VertexProjection projection;
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) projection.m[3 * r + c] = sr(r, c);
-      projection.t[r] = t[r];
+  const Mesh& mesh = *s.mesh;
+  // x_cam = s R x_obj + t, vertices transformed once per render.
+  const Mat3 sr = cam_from_obj.scale * cam_from_obj.rotation;
+  const Vec3& t = cam_from_obj.translation;
+  render_detail::VertexProjection projection;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) projection.m[3 * r + c] = sr(r, c);
+    projection.t[r] = t[r];
+  }
+  projection.fx = camera.fx;
+  projection.fy = camera.fy;
+  projection.cx = camera.cx;
+  projection.cy = camera.cy;
+  projection.z_near = z_near;
+  Vec3* points = scratch.points.data() + s.vertex_begin;
+  ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
+  const size_t nv = mesh.vertices.size();
+  static_assert(sizeof(Vec3) == 3 * sizeof(double), "camera-frame vertices are packed xyz");
+  const render_detail::ProjectionSummary projected = render_detail::TransformAndProject(
+      projection, mesh.vertices.data(), nv, reinterpret_cast<double*>(points), screen);
+  target.cull_back_faces = options.cull_back_faces;
+  if (options.closed_surfaces && !options.cull_back_faces) {
+    // The camera centre lies outside the vertex bounds for certain when every vertex is in
+    // front of it (the usual case); otherwise the whole box decides.
+    bool camera_outside = projected.min_z > 0;
+    if (!camera_outside) {
+      Eigen::AlignedBox3d bounds_in_cam;
+      for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
+      camera_outside = !bounds_in_cam.contains(Vec3::Zero());
     }
-    projection.fx = camera.fx;
-    projection.fy = camera.fy;
-    projection.cx = camera.cx;
-    projection.cy = camera.cy;
-    projection.z_near = z_near;
-    Vec3* points = scratch.points.data() + s.vertex_begin;
-    ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
-    const size_t nv = mesh.vertices.size();
-    static_assert(sizeof(Vec3) == 3 * sizeof(double), "camera-frame vertices are packed xyz");
-    const render_detail::ProjectionSummary projected = render_detail::TransformAndProject(
-        projection, mesh.vertices.data(), nv, reinterpret_cast<double*>(points), screen);
-    target.cull_back_faces = options.cull_back_faces;
-    if (options.closed_surfaces && !options.cull_back_faces) {
-      // The camera centre lies outside the vertex bounds for certain when every vertex is in
-      // front of it (the usual case); otherwise the whole box decides.
-      bool camera_outside = projected.min_z > 0;
-      if (!camera_outside) {
-        Eigen::AlignedBox3d bounds_in_cam;
-        for (size_t i = 0; i < nv; ++i) bounds_in_cam.extend(points[i]);
-        camera_outside = !bounds_in_cam.contains(Vec3::Zero());
-      }
-      target.cull_back_faces = camera_outside;
-    }
-    const bool may_clip = projected.any_needs_clipping;
-    PixelPlane* planes = scratch.planes.data() + s.face_begin;
-    if (scratch.covered_small.size() < mesh.faces.size()) {
-      scratch.covered_small.resize(mesh.faces.size());
-    }
-    CoveredSmallFace* covered_small = scratch.covered_small.data();
-    size_t num_covered_small = 0;
-    for (size_t f = 0; f < mesh.faces.size(); ++f) {
-      const Eigen::Vector3i& face = mesh.faces[f];
-      const ScreenVertex a = screen[face[0]], b = screen[face[1]], c = screen[face[2]];
-      const int32_t id = static_cast<int32_t>(s.face_begin + static_cast<int64_t>(f));
-      // (The loop is unswitched on may_clip: most renders need no clipping at all.)
-      if (!may_clip || (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping)) {
-        ScreenTriangle triangle;
-        if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
-        if (IsSmall(triangle)) {
-          const uint32_t covered = SmallTriangleCoverage(triangle);
-          covered_small[num_covered_small] = {static_cast<int32_t>(f),
-                                              static_cast<int32_t>(triangle.px_lo),
-                                              static_cast<int32_t>(triangle.py_lo), covered};
-          num_covered_small += covered != 0 ? 1 : 0;
-          continue;
-        }
-        LazyFacePlane plane{
-            {&points[face[0]], &points[face[1]], &points[face[2]]}, &grid, &planes[f], 0};
-        RasterLargeTriangle(target, triangle, plane, id);
-      } else {
-        LazyFacePlane plane{
-            {&points[face[0]], &points[face[1]], &points[face[2]]}, &grid, &planes[f], 0};
-        const ScreenVertex* sv[3] = {&screen[face[0]], &screen[face[1]], &screen[face[2]]};
-        RasterClippedFace(target, camera, z_near, plane.p, sv, plane, id);
-      }
-    }
-    // Second half: the small faces that cover some centre, in face order.
-    for (size_t k = 0; k < num_covered_small; ++k) {
-      const CoveredSmallFace& small = covered_small[k];
-      const Eigen::Vector3i& face = mesh.faces[small.face];
-      if (!InverseDepthPlane(points[face[0]], points[face[1]], points[face[2]], grid,
-                             &planes[small.face])) {
+    target.cull_back_faces = camera_outside;
+  }
+  const bool may_clip = projected.any_needs_clipping;
+  PixelPlane* planes = scratch.planes.data() + s.face_begin;
+  if (scratch.covered_small.size() < mesh.faces.size()) {
+    scratch.covered_small.resize(mesh.faces.size());
+  }
+  CoveredSmallFace* covered_small = scratch.covered_small.data();
+  size_t num_covered_small = 0;
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {
+    const Eigen::Vector3i& face = mesh.faces[f];
+    const ScreenVertex a = screen[face[0]], b = screen[face[1]], c = screen[face[2]];
+    const int32_t id = static_cast<int32_t>(s.face_begin + static_cast<int64_t>(f));
+    // (The loop is unswitched on may_clip: most renders need no clipping at all.)
+    if (!may_clip || (a.x != kNeedsClipping && b.x != kNeedsClipping && c.x != kNeedsClipping)) {
+      ScreenTriangle triangle;
+      if (!SetUpTriangle(target, a.x, a.y, b.x, b.y, c.x, c.y, &triangle)) continue;
+      if (IsSmall(triangle)) {
+        const uint32_t covered = SmallTriangleCoverage(triangle);
+        covered_small[num_covered_small] = {static_cast<int32_t>(f),
+                                            static_cast<int32_t>(triangle.px_lo),
+                                            static_cast<int32_t>(triangle.py_lo), covered};
+        num_covered_small += covered != 0 ? 1 : 0;
         continue;
       }
-      WriteCoveredCentres(target, planes[small.face], small.px_lo, small.py_lo, small.covered,
-                          static_cast<int32_t>(s.face_begin + small.face));
+      LazyFacePlane plane{
+          {&points[face[0]], &points[face[1]], &points[face[2]]}, &grid, &planes[f], 0};
+      RasterLargeTriangle(target, triangle, plane, id);
+    } else {
+      LazyFacePlane plane{
+          {&points[face[0]], &points[face[1]], &points[face[2]]}, &grid, &planes[f], 0};
+      const ScreenVertex* sv[3] = {&screen[face[0]], &screen[face[1]], &screen[face[2]]};
+      RasterClippedFace(target, camera, z_near, plane.p, sv, plane, id);
     }
   }
+  // Second half: the small faces that cover some centre, in face order.
+  for (size_t k = 0; k < num_covered_small; ++k) {
+    const CoveredSmallFace& small = covered_small[k];
+    const Eigen::Vector3i& face = mesh.faces[small.face];
+    if (!InverseDepthPlane(points[face[0]], points[face[1]], points[face[2]], grid,
+                           &planes[small.face])) {
+      continue;
+    }
+    WriteCoveredCentres(target, planes[small.face], small.px_lo, small.py_lo, small.covered,
+                        static_cast<int32_t>(s.face_begin + small.face));
+  }
+}
 
-  // Resolve pass: outputs of the winning face at each covered pixel centre.
+// Which outputs a render writes.
+struct WantedOutputs {
+  bool depth = false, mask = false, coords = false, face_id = false, normals = false, color = false;
+  bool one_item = false;
+  // Barycentrics are needed for object coordinates, colour and interpolated vertex normals.
+  bool Shading() const { return coords || color || normals; }
+};
+
+RenderBuffers AllocateBuffers(int height, int width, const WantedOutputs& want) {
   RenderBuffers buffers;
-  const bool want_depth = (outputs & kRenderDepth) != 0;
-  const bool want_mask = (outputs & kRenderMask) != 0;
-  const bool want_coords = (outputs & kRenderObjectCoords) != 0;
-  const bool want_face_id = (outputs & kRenderFaceId) != 0;
-  const bool one_item = items.size() == 1;
+  const bool want_depth = want.depth, want_mask = want.mask, want_coords = want.coords,
+             want_face_id = want.face_id, want_normals = want.normals, want_color = want.color;
+  const bool one_item = want.one_item;
   // Depth, and the mask of a single item, are written at every pixel below.
   if (want_depth) buffers.depth.create(height, width, CV_32F);
   if (want_mask) {
@@ -710,43 +698,20 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   if (want_coords) buffers.object_coords = cv::Mat::zeros(height, width, CV_32FC3);
   if (want_face_id) buffers.face_id = cv::Mat(height, width, CV_32S, cv::Scalar(-1));
   if (want_color) buffers.color = cv::Mat::zeros(height, width, CV_8UC3);
+  return buffers;
+}
 
-  // Barycentrics are needed for object coordinates, colour and interpolated vertex normals;
-  // face normals and barycentric planes are computed once per visible face.
-  const bool need_shading = want_coords || want_color || want_normals;
-  if (need_shading) {
-    if (scratch.face_stamp.size() < static_cast<size_t>(total_faces)) {
-      scratch.face_stamp.resize(total_faces, 0);
-      scratch.faces.resize(total_faces);
-    }
-    if (++scratch.stamp == 0) {
-      std::fill(scratch.face_stamp.begin(), scratch.face_stamp.end(), 0);
-      scratch.stamp = 1;
-    }
-  }
+// Resolve pass: the outputs of the winning face at each covered pixel centre (face normals and
+// barycentric planes computed once per visible face, on first use).
+void ResolvePixels(const std::vector<ItemSetup>& setups, Scratch& scratch, const RayToPixels& grid,
+                   const WantedOutputs& want, const RenderOptions& options, int width, int height,
+                   RenderBuffers& buffers) {
+  const bool want_mask = want.mask, want_coords = want.coords, want_face_id = want.face_id,
+             want_normals = want.normals, want_color = want.color;
+  const bool one_item = want.one_item;
+  const bool need_shading = want.Shading();
   const uint32_t stamp = scratch.stamp;
   const Vec3 light = options.light_dir_in_cam.normalized();
-
-  // Depth, and the mask of a single item, come straight from the z-buffer in passes the compiler
-  // vectorizes: z = 1 / (1/z) in float (within 1e-7 relative of the face's exact plane).
-  const float* inv_depth = scratch.inv_depth.data();
-  if (want_depth) {
-    float* depth = buffers.depth.ptr<float>();
-    for (size_t i = 0; i < num_pixels; ++i) {
-      const bool covered = inv_depth[i] > 0;
-      const float divisor = covered ? inv_depth[i] : 1.0f;
-      depth[i] = covered ? 1.0f / divisor : 0.0f;
-    }
-  }
-  if (want_mask && one_item) {
-    uint8_t* mask = buffers.mask.ptr<uint8_t>();
-    const uint8_t id = setups[0].id;
-    for (size_t i = 0; i < num_pixels; ++i) mask[i] = inv_depth[i] > 0 ? id : 0;
-  }
-  if (items.empty() || (!need_shading && !want_face_id && !(want_mask && !one_item))) {
-    return buffers;
-  }
-
   size_t current = 0;
   for (int y = 0; y < height; ++y) {
     const float* z_row = scratch.inv_depth.data() + static_cast<size_t>(y) * width;
@@ -827,6 +792,89 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
       }
     }
   }
+}
+
+}  // namespace
+
+RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& camera,
+                     unsigned outputs, const RenderOptions& options) {
+  if (const std::string error = options.Validate(); !error.empty()) {
+    throw OptionsError("RenderOptions: " + error);
+  }
+  if (const std::string error = camera.Validate(); !error.empty()) {
+    throw OptionsError("render camera: " + error);
+  }
+  if (camera.width > kMaxImageSide || camera.height > kMaxImageSide) {
+    throw OptionsError("render camera: image sides must be at most 65536 pixels");
+  }
+  const int width = camera.width, height = camera.height;
+  const size_t num_pixels = static_cast<size_t>(width) * height;
+  WantedOutputs want;
+  want.depth = (outputs & kRenderDepth) != 0;
+  want.mask = (outputs & kRenderMask) != 0;
+  want.coords = (outputs & kRenderObjectCoords) != 0;
+  want.face_id = (outputs & kRenderFaceId) != 0;
+  want.normals = (outputs & kRenderNormals) != 0;
+  want.color = (outputs & kRenderColor) != 0;
+  want.one_item = items.size() == 1;
+
+  const ItemsSetup layout = SetUpItems(items, want.color);
+  const std::vector<ItemSetup>& setups = layout.setups;
+  const int64_t total_faces = layout.total_faces, total_vertices = layout.total_vertices;
+  if (total_faces > INT32_MAX) throw OptionsError("Render: more than 2^31 faces");
+
+  Scratch& scratch = ThreadScratch();
+  scratch.inv_depth.assign(num_pixels, 0.0f);
+  if (scratch.ids.size() < num_pixels) scratch.ids.resize(num_pixels);
+  if (scratch.points.size() < static_cast<size_t>(total_vertices)) {
+    scratch.points.resize(total_vertices);
+    scratch.screen.resize(total_vertices);
+  }
+  if (scratch.planes.size() < static_cast<size_t>(total_faces)) scratch.planes.resize(total_faces);
+  DepthTarget target{scratch.inv_depth.data(), scratch.ids.data(), width, height,
+                     options.cull_back_faces};
+  const RayToPixels grid(camera);
+
+  for (size_t k = 0; k < items.size(); ++k) {
+    const Sim3d& cam_from_obj = items[k].cam_from_obj;
+    if (!PoseUsable(cam_from_obj)) continue;  // a diverged hypothesis renders nothing
+    RasterizeItem(setups[k], cam_from_obj, camera, options, grid, scratch, target);
+  }
+
+  RenderBuffers buffers = AllocateBuffers(height, width, want);
+  // Face normals and barycentric planes are computed once per visible face.
+  const bool need_shading = want.Shading();
+  if (need_shading) {
+    if (scratch.face_stamp.size() < static_cast<size_t>(total_faces)) {
+      scratch.face_stamp.resize(total_faces, 0);
+      scratch.faces.resize(total_faces);
+    }
+    if (++scratch.stamp == 0) {
+      std::fill(scratch.face_stamp.begin(), scratch.face_stamp.end(), 0);
+      scratch.stamp = 1;
+    }
+  }
+
+  // Depth, and the mask of a single item, come straight from the z-buffer in passes the compiler
+  // vectorizes: z = 1 / (1/z) in float (within 1e-7 relative of the face's exact plane).
+  const float* inv_depth = scratch.inv_depth.data();
+  if (want.depth) {
+    float* depth = buffers.depth.ptr<float>();
+    for (size_t i = 0; i < num_pixels; ++i) {
+      const bool covered = inv_depth[i] > 0;
+      const float divisor = covered ? inv_depth[i] : 1.0f;
+      depth[i] = covered ? 1.0f / divisor : 0.0f;
+    }
+  }
+  if (want.mask && want.one_item) {
+    uint8_t* mask = buffers.mask.ptr<uint8_t>();
+    const uint8_t id = setups[0].id;
+    for (size_t i = 0; i < num_pixels; ++i) mask[i] = inv_depth[i] > 0 ? id : 0;
+  }
+  if (items.empty() || (!need_shading && !want.face_id && !(want.mask && !want.one_item))) {
+    return buffers;
+  }
+  ResolvePixels(setups, scratch, grid, want, options, width, height, buffers);
   return buffers;
 }
 

@@ -3,7 +3,6 @@
 #include <fmt/core.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <exception>
 #include <mutex>
@@ -14,6 +13,7 @@
 
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
+#include "grcpose/core/parallel.h"
 #include "grcpose/io/bop.h"
 #include "grcpose/io/image_io.h"
 #include "grcpose/mesh/onboarding.h"
@@ -88,14 +88,7 @@ std::vector<SynthObject> MakeObjects(const SynthOptions& options) {
       1, std::min(options.num_threads > 0 ? options.num_threads
                                           : static_cast<int>(std::thread::hardware_concurrency()),
                   n));
-  std::atomic<int> next{0};
-  const auto work = [&] {
-    for (int i = next++; i < n; i = next++) build(i);
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
+  ParallelFor(n, threads, build);
   for (const auto& e : errors) {
     if (e) std::rethrow_exception(e);
   }
@@ -456,33 +449,19 @@ SynthReport WriteSyntheticDataset(const SynthOptions& options, const fs::path& o
   report.scenes.resize(scenes);
   std::mutex mutex;
   int done = 0;
-  std::exception_ptr error;
-  std::atomic<bool> failed{false};
-  std::atomic<int> next{0};
   const auto frame_done = [&] {
     std::lock_guard<std::mutex> lock(mutex);
     ++done;
     if (progress) progress(done, total);
   };
-  const auto work = [&] {
-    for (int s = next++; s < scenes && !failed; s = next++) {
-      try {
-        report.scenes[s] =
-            WriteScene(options, params, s, objects[s % objects.size()], paths, frame_done);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (!error) error = std::current_exception();
-        failed = true;
-      }
-    }
-  };
+  // Scenes are independent; after a failure no further scene starts and the first error is
+  // rethrown.
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int threads = std::clamp(options.num_threads > 0 ? options.num_threads : hw, 1, scenes);
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  ParallelFor(scenes, threads, [&](int s) {
+    report.scenes[s] =
+        WriteScene(options, params, s, objects[s % objects.size()], paths, frame_done);
+  });
   return report;
 }
 

@@ -61,6 +61,84 @@ struct Burst {
   }
 };
 
+// Bursts of fast motion, their number scaled to the sequence length (per 60 frames).
+std::vector<Burst> PlanBursts(const SynthPresetParams& params, int T, Rng& rng) {
+  std::vector<Burst> bursts;
+  // Stochastic rounding of a rate in [min, max] per 60 frames: a 60-frame scene gets between
+  // min_bursts and max_bursts bursts, and a preset with max_bursts = 0 (easy) gets none.
+  const double per60 = rng.Uniform(params.min_bursts, params.max_bursts);
+  const int count = static_cast<int>(std::floor(per60 * T / 60.0 + rng.Uniform()));
+  for (int b = 0; b < count; ++b) {
+    Burst burst;
+    burst.frames =
+        params.burst_min_frames +
+        static_cast<int>(rng.UniformInt(params.burst_max_frames - params.burst_min_frames + 1));
+    if (burst.frames + 1 > T) break;
+    burst.start = 1 + static_cast<int>(rng.UniformInt(T - burst.frames));
+    burst.peak_rad = rng.Uniform(params.burst_min_deg, params.burst_max_deg) * kDeg;
+    burst.axis = RandomUnit(rng);
+    const double a = rng.Uniform(0.0, 2.0 * kPi);
+    burst.shift = params.burst_shift * rng.Uniform(0.5, 1.0) * Vec2(std::cos(a), std::sin(a));
+    bursts.push_back(burst);
+  }
+  return bursts;
+}
+
+// Frames of full occlusion by the hand: a few episodes in some scenes.
+std::vector<char> PlanFullOcclusion(const SynthPresetParams& params, int T, Rng& rng) {
+  std::vector<char> full(T, 0);
+  if (T >= params.full_min_frames + 4 && params.max_full_episodes > 0 &&
+      rng.Uniform() < params.full_occlusion_scene_prob) {
+    const int episodes = 1 + static_cast<int>(rng.UniformInt(params.max_full_episodes));
+    for (int e = 0; e < episodes; ++e) {
+      int len =
+          params.full_min_frames +
+          static_cast<int>(rng.UniformInt(params.full_max_frames - params.full_min_frames + 1));
+      len = std::min(len, T - 4);
+      const int start = 2 + static_cast<int>(rng.UniformInt(T - len - 3));
+      for (int t = start; t < start + len; ++t) full[t] = 1;
+    }
+  }
+  return full;
+}
+
+// The hand's schedule: its signals (drawn in this order) and full-occlusion frames.
+struct HandSchedule {
+  HandSchedule(const SynthPresetParams& params, int T, double pmin, double pmax, Rng& rng)
+      : occ(rng, 0.5 * pmin, 0.8 * pmax),
+        hand_dir(rng, pmin, 2 * pmax),
+        hand_z(rng, pmin, pmax),
+        tilt_x(rng, pmin, pmax),
+        tilt_y(rng, pmin, pmax),
+        hand_dir0(rng.Uniform(0.0, 2.0 * kPi)),
+        full(PlanFullOcclusion(params, T, rng)) {}
+  SmoothSignal occ, hand_dir, hand_z, tilt_x, tilt_y;
+  double hand_dir0;
+  std::vector<char> full;
+};
+
+// Frame t of the hand: the drive rises towards full-occlusion episodes so the hand arrives
+// smoothly.
+void AppendHandFrame(const SynthPresetParams& params, int t, int T, const HandSchedule& hand,
+                     ScenePlan& plan) {
+  const SmoothSignal &occ = hand.occ, &hand_dir = hand.hand_dir, &hand_z = hand.hand_z,
+                     &tilt_x = hand.tilt_x, &tilt_y = hand.tilt_y;
+  const std::vector<char>& full = hand.full;
+  const double hand_dir0 = hand.hand_dir0;
+  double drive = params.occlusion_bias + params.occlusion_amplitude * occ(t);
+  int dist = T;
+  for (int s = 0; s < T; ++s) {
+    if (full[s]) dist = std::min(dist, std::abs(s - t));
+  }
+  if (dist > 0 && dist <= 3) drive = std::max(drive, 1.0 - 0.2 * dist);
+  plan.occlusion_drive.push_back(std::min(drive, 1.0));
+  plan.fully_occluded.push_back(full[t]);
+  plan.hand_angle.push_back(hand_dir0 + 0.8 * hand_dir(t));
+  plan.hand_depth.push_back(0.5 + 0.5 * std::tanh(hand_z(t)));
+  plan.hand_tilt.push_back(Vec2(SoftClamp(6 * kDeg * tilt_x(t), 10 * kDeg),
+                                SoftClamp(10 * kDeg * tilt_y(t), 15 * kDeg)));
+}
+
 }  // namespace
 
 std::string_view SynthPresetName(SynthPreset preset) {
@@ -131,27 +209,7 @@ ScenePlan MakeScenePlan(const SynthPresetParams& params, int frames, const Pinho
   const int T = std::max(frames, 0);
   const double pmin = params.min_period, pmax = params.max_period;
 
-  // Bursts of fast motion, their number scaled to the sequence length (per 60 frames).
-  std::vector<Burst> bursts;
-  {
-    // Stochastic rounding of a rate in [min, max] per 60 frames: a 60-frame scene gets between
-    // min_bursts and max_bursts bursts, and a preset with max_bursts = 0 (easy) gets none.
-    const double per60 = rng.Uniform(params.min_bursts, params.max_bursts);
-    const int count = static_cast<int>(std::floor(per60 * T / 60.0 + rng.Uniform()));
-    for (int b = 0; b < count; ++b) {
-      Burst burst;
-      burst.frames =
-          params.burst_min_frames +
-          static_cast<int>(rng.UniformInt(params.burst_max_frames - params.burst_min_frames + 1));
-      if (burst.frames + 1 > T) break;
-      burst.start = 1 + static_cast<int>(rng.UniformInt(T - burst.frames));
-      burst.peak_rad = rng.Uniform(params.burst_min_deg, params.burst_max_deg) * kDeg;
-      burst.axis = RandomUnit(rng);
-      const double a = rng.Uniform(0.0, 2.0 * kPi);
-      burst.shift = params.burst_shift * rng.Uniform(0.5, 1.0) * Vec2(std::cos(a), std::sin(a));
-      bursts.push_back(burst);
-    }
-  }
+  const std::vector<Burst> bursts = PlanBursts(params, T, rng);
 
   // Object rotation: R_{t+1} = Exp(omega_t) R_t, omega in the camera frame (rad/frame).
   SmoothSignal wx(rng, 0.4 * pmin, 0.6 * pmax), wy(rng, 0.4 * pmin, 0.6 * pmax),
@@ -177,22 +235,7 @@ ScenePlan MakeScenePlan(const SynthPresetParams& params, int frames, const Pinho
   const Vec3 cam_base_angles(rng.Uniform(-4, 4) * kDeg, rng.Uniform(-8, 8) * kDeg, 0.0);
 
   // Hand schedule.
-  SmoothSignal occ(rng, 0.5 * pmin, 0.8 * pmax), hand_dir(rng, pmin, 2 * pmax),
-      hand_z(rng, pmin, pmax), tilt_x(rng, pmin, pmax), tilt_y(rng, pmin, pmax);
-  const double hand_dir0 = rng.Uniform(0.0, 2.0 * kPi);
-  std::vector<char> full(T, 0);
-  if (T >= params.full_min_frames + 4 && params.max_full_episodes > 0 &&
-      rng.Uniform() < params.full_occlusion_scene_prob) {
-    const int episodes = 1 + static_cast<int>(rng.UniformInt(params.max_full_episodes));
-    for (int e = 0; e < episodes; ++e) {
-      int len =
-          params.full_min_frames +
-          static_cast<int>(rng.UniformInt(params.full_max_frames - params.full_min_frames + 1));
-      len = std::min(len, T - 4);
-      const int start = 2 + static_cast<int>(rng.UniformInt(T - len - 3));
-      for (int t = start; t < start + len; ++t) full[t] = 1;
-    }
-  }
+  const HandSchedule hand(params, T, pmin, pmax, rng);
 
   for (int t = 0; t < T; ++t) {
     // Position.
@@ -230,19 +273,7 @@ ScenePlan MakeScenePlan(const SynthPresetParams& params, int frames, const Pinho
     }
     plan.world_from_cam.push_back(world_from_cam);
 
-    // Hand: the drive rises towards full-occlusion episodes so the hand arrives smoothly.
-    double drive = params.occlusion_bias + params.occlusion_amplitude * occ(t);
-    int dist = T;
-    for (int s = 0; s < T; ++s) {
-      if (full[s]) dist = std::min(dist, std::abs(s - t));
-    }
-    if (dist > 0 && dist <= 3) drive = std::max(drive, 1.0 - 0.2 * dist);
-    plan.occlusion_drive.push_back(std::min(drive, 1.0));
-    plan.fully_occluded.push_back(full[t]);
-    plan.hand_angle.push_back(hand_dir0 + 0.8 * hand_dir(t));
-    plan.hand_depth.push_back(0.5 + 0.5 * std::tanh(hand_z(t)));
-    plan.hand_tilt.push_back(Vec2(SoftClamp(6 * kDeg * tilt_x(t), 10 * kDeg),
-                                  SoftClamp(10 * kDeg * tilt_y(t), 15 * kDeg)));
+    AppendHandFrame(params, t, T, hand, plan);
     int noise = 0;
     if (rng.Uniform() < params.mask_noise_prob) {
       noise = (rng.Uniform() < 0.5 ? -1 : 1) * (1 + static_cast<int>(rng.UniformInt(2)));

@@ -58,8 +58,18 @@ struct FrameDiagnostics {
   double inlier_at_01d = 0;          // selected: weighted fraction of correspondences within 0.1 d
   double duplicate_assignment_rate = 0;
   double residual_3d_rel = 0;  // selected: weighted mean 3D residual / d (depth lanes)
-  double ms_observation = 0, ms_retrieval = 0, ms_geometric = 0, ms_matching = 0, ms_solving = 0,
-         ms_emission = 0, ms_refine = 0;
+  // Wall time of each stage of FrameEstimator::Estimate, in order.
+  double ms_observation = 0;  // BuildObservation
+  double ms_retrieval = 0;    // RetrieveTemplates (H_retr)
+  double ms_frame_setup = 0;  // matcher affinity S and emission ROI of the frame
+  double ms_geometric = 0;    // ProposeGeometric (H_2D3D, H_3D3D)
+  double ms_pool = 0;         // BuildPool (NMS, top K)
+  double ms_parents = 0;      // ScoreParents (matcher, solver, emission per parent)
+  double ms_dedup = 0;        // DedupByRank
+  double ms_refine = 0;       // RefineLeading
+  double ms_evidence = 0;     // FillEvidence and the selected row's diagnostics
+  // Inside ScoreParents, summed over its workers (CPU time, not wall time).
+  double ms_matching = 0, ms_solving = 0, ms_emission = 0;
 };
 
 struct FrameEstimate {

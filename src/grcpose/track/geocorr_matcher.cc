@@ -57,7 +57,8 @@ void GeoCorrMatcher::SetFrame(const Observation& observation, double metric_diam
   if (observation.descriptors.rows() > 0 && observation.descriptors.cols() == queries.cols()) {
     affinity_.noalias() = queries * observation.descriptors.transpose();
   } else {
-    affinity_ = Eigen::MatrixXf::Zero(queries.rows(), static_cast<Eigen::Index>(observation.size()));
+    affinity_ =
+        Eigen::MatrixXf::Zero(queries.rows(), static_cast<Eigen::Index>(observation.size()));
   }
   best_similarity_.assign(static_cast<size_t>(affinity_.rows()), 0.0);
   for (Eigen::Index i = 0; i < affinity_.rows(); ++i) {
@@ -70,44 +71,37 @@ void GeoCorrMatcher::SetFrame(const Observation& observation, double metric_diam
   grid_h_ = static_cast<int>(std::ceil(observation.camera.height / cell_px_)) + 1;
   grid_.assign(static_cast<size_t>(grid_w_) * grid_h_, {});
   for (size_t j = 0; j < observation.size(); ++j) {
-    const int gx = std::clamp(static_cast<int>(observation.pixels[j].x() / cell_px_), 0, grid_w_ - 1);
-    const int gy = std::clamp(static_cast<int>(observation.pixels[j].y() / cell_px_), 0, grid_h_ - 1);
+    const int gx =
+        std::clamp(static_cast<int>(observation.pixels[j].x() / cell_px_), 0, grid_w_ - 1);
+    const int gy =
+        std::clamp(static_cast<int>(observation.pixels[j].y() / cell_px_), 0, grid_h_ - 1);
     grid_[static_cast<size_t>(gy) * grid_w_ + gx].push_back(static_cast<int>(j));
   }
 }
 
-SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
-  SoftCorrespondences out;
-  if (observation_ == nullptr || observation_->size() == 0) return out;
+// Valid pairs (i, j) of the pose's visible object points with the scene samples inside the
+// window around their projection, with their logits L_ij, stored per object point.
+GeoCorrMatcher::CandidatePairs GeoCorrMatcher::CollectPairs(const Sim3d& cam_from_obj) const {
   const Observation& obs = *observation_;
   const size_t num_points = points_in_obj_.size();
-  const size_t num_scene = obs.size();
   const double inv_t = 1.0 / options_.appearance_temperature;
   const double window_px = options_.window * kappa_u_px_;
-
-  // Valid pairs with their logits, stored per object point (CSR layout).
-  struct Pair {
-    int j;
-    double logit;
-  };
-  std::vector<Pair> pairs;
-  std::vector<int> row_begin(num_points + 1, 0);
-  std::vector<Vec2> projected(num_points);
-  std::vector<double> point_depth(num_points, 0.0);
-  std::vector<char> visible(num_points, 0);
-  pairs.reserve(num_points * 16);
+  CandidatePairs out;
+  out.row_begin.assign(num_points + 1, 0);
+  out.point_depth_m.assign(num_points, 0.0);
+  out.visible.assign(num_points, 0);
+  out.pairs.reserve(num_points * 16);
   for (size_t i = 0; i < num_points; ++i) {
-    row_begin[i] = static_cast<int>(pairs.size());
+    out.row_begin[i] = static_cast<int>(out.pairs.size());
     const Vec3 p_cam = cam_from_obj * points_in_obj_[i];
     if (p_cam.z() <= 1e-6) continue;
     const Vec3 n_cam = cam_from_obj.rotation * normals_in_obj_[i];
     if (n_cam.dot(p_cam) >= 0) continue;  // back-facing: not observable from this pose
     const auto uv = obs.camera.Project(p_cam);
     if (!uv) continue;
-    visible[i] = 1;
+    out.visible[i] = 1;
     ++out.num_visible_points;
-    projected[i] = *uv;
-    point_depth[i] = p_cam.z();
+    out.point_depth_m[i] = p_cam.z();
     const int gx = static_cast<int>(uv->x() / cell_px_), gy = static_cast<int>(uv->y() / cell_px_);
     for (int cy = gy - 1; cy <= gy + 1; ++cy) {
       if (cy < 0 || cy >= grid_h_) continue;
@@ -119,47 +113,76 @@ SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
           double logit = affinity_(static_cast<Eigen::Index>(i), j) * inv_t -
                          options_.lambda_u * Huber(du_px / kappa_u_px_, options_.huber_delta);
           if (use_depth_ && obs.valid[j]) {
-            const double dd = std::abs(point_depth[i] - obs.depths_m[j]) / kappa_d_m_;
+            const double dd = std::abs(out.point_depth_m[i] - obs.depths_m[j]) / kappa_d_m_;
             logit -= options_.lambda_d * Huber(dd, options_.huber_delta);
           }
-          pairs.push_back({j, logit});
+          out.pairs.push_back({j, logit});
         }
       }
     }
   }
-  row_begin[num_points] = static_cast<int>(pairs.size());
-  out.num_pairs = static_cast<int>(pairs.size());
-  if (pairs.empty()) return out;
+  out.row_begin[num_points] = static_cast<int>(out.pairs.size());
+  return out;
+}
 
-  // Dual softmax on valid pairs only: C_ij = softmax_j(L)_ij * softmax_i(L)_ij. Each pair's
-  // exponentials are taken once; log C (for the row entropies) follows in closed form.
-  std::vector<double> col_max(num_scene, -std::numeric_limits<double>::infinity());
+// Dual softmax on valid pairs only: C_ij = softmax_j(L)_ij * softmax_i(L)_ij. Each pair's
+// exponentials are taken once; the maxima and log sums are kept for log C in closed form.
+GeoCorrMatcher::DualSoftmax GeoCorrMatcher::ComputeDualSoftmax(const CandidatePairs& in) const {
+  const std::vector<PairLogit>& pairs = in.pairs;
+  const size_t num_scene = observation_->size();
+  const size_t num_points = in.visible.size();
+  DualSoftmax out;
+  out.col_max.assign(num_scene, -std::numeric_limits<double>::infinity());
   std::vector<double> col_sum(num_scene, 0.0);
-  for (const Pair& p : pairs) col_max[p.j] = std::max(col_max[p.j], p.logit);
+  for (const PairLogit& p : pairs) out.col_max[p.j] = std::max(out.col_max[p.j], p.logit);
   std::vector<double> col_exp(pairs.size());
   for (size_t k = 0; k < pairs.size(); ++k) {
-    col_exp[k] = std::exp(pairs[k].logit - col_max[pairs[k].j]);
+    col_exp[k] = std::exp(pairs[k].logit - out.col_max[pairs[k].j]);
     col_sum[pairs[k].j] += col_exp[k];
   }
-  std::vector<double> log_col_sum(num_scene, 0.0);
+  out.log_col_sum.assign(num_scene, 0.0);
   for (size_t j = 0; j < num_scene; ++j) {
-    if (col_sum[j] > 0) log_col_sum[j] = std::log(col_sum[j]);
+    if (col_sum[j] > 0) out.log_col_sum[j] = std::log(col_sum[j]);
   }
-  std::vector<double> c_pair(pairs.size());  // C_ij per stored pair
+  out.c_pair.assign(pairs.size(), 0.0);
+  out.row_max.assign(num_points, -std::numeric_limits<double>::infinity());
+  out.log_row_sum.assign(num_points, 0.0);
+  for (size_t i = 0; i < num_points; ++i) {
+    const int b = in.row_begin[i], e = in.row_begin[i + 1];
+    if (!in.visible[i] || b == e) continue;
+    double row_max = -std::numeric_limits<double>::infinity();
+    for (int k = b; k < e; ++k) row_max = std::max(row_max, pairs[k].logit);
+    double row_sum = 0;
+    for (int k = b; k < e; ++k) row_sum += (out.c_pair[k] = std::exp(pairs[k].logit - row_max));
+    out.row_max[i] = row_max;
+    out.log_row_sum[i] = std::log(row_sum);
+    for (int k = b; k < e; ++k) {
+      const int j = pairs[k].j;
+      out.c_pair[k] = (out.c_pair[k] / row_sum) * (col_exp[k] / col_sum[j]);
+    }
+  }
+  return out;
+}
 
-  std::vector<int> argmax_count(num_scene, 0);
+// Per object point with mass: u_bar, p_bar, the weight w_i of eq. 4 and its memory token; the
+// frame-level mass, entropy, similarity and duplicate counts.
+SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in,
+                                              const DualSoftmax& softmax) const {
+  const Observation& obs = *observation_;
+  const std::vector<PairLogit>& pairs = in.pairs;
+  const std::vector<double>& c_pair = softmax.c_pair;
+  const size_t num_points = in.visible.size();
+  SoftCorrespondences out;
+  out.num_visible_points = in.num_visible_points;
+  out.num_pairs = static_cast<int>(pairs.size());
+  std::vector<int> argmax_count(obs.size(), 0);
   const bool want_tokens = slot_of_point_.size() == num_points;
   std::vector<Eigen::VectorXf> tokens;
   const Eigen::Index dim = obs.descriptors.cols();
   double entropy_sum = 0, mass_sum = 0, sim_sum = 0, sim_weight = 0;
   for (size_t i = 0; i < num_points; ++i) {
-    const int b = row_begin[i], e = row_begin[i + 1];
-    if (!visible[i] || b == e) continue;
-    double row_max = -std::numeric_limits<double>::infinity();
-    for (int k = b; k < e; ++k) row_max = std::max(row_max, pairs[k].logit);
-    double row_sum = 0;
-    for (int k = b; k < e; ++k) row_sum += (c_pair[k] = std::exp(pairs[k].logit - row_max));
-    const double log_row_sum = std::log(row_sum);
+    const int b = in.row_begin[i], e = in.row_begin[i + 1];
+    if (!in.visible[i] || b == e) continue;
     double mass = 0;
     Vec2 u_sum = Vec2::Zero();
     Vec3 p_sum = Vec3::Zero();
@@ -168,8 +191,7 @@ SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
     double best_c = -1;
     for (int k = b; k < e; ++k) {
       const int j = pairs[k].j;
-      const double c = (c_pair[k] / row_sum) * (col_exp[k] / col_sum[j]);
-      c_pair[k] = c;
+      const double c = c_pair[k];
       mass += c;
       u_sum += c * obs.pixels[j];
       if (obs.valid[j]) {
@@ -189,45 +211,15 @@ SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
     const Vec2 u_bar = u_sum / mass;
     const bool has_point = use_depth_ && p_mass > 1e-6 * mass;
     const Vec3 p_bar = has_point ? Vec3(p_sum / p_mass) : Vec3::Zero();
-
-    // Spread of the assignment: 2D spread converted to metres at the point's depth, and the
-    // 3D spread where scene points exist; a floor of half a kappa keeps weights bounded.
-    // Entropy of q = C / mass with log C = 2 L - row_max - col_max - log(row_sum) - log(col_sum).
-    double var_u = 0, entropy = 0;
-    Vec3 var_p = Vec3::Zero();
-    const double log_mass = std::log(mass);
-    for (int k = b; k < e; ++k) {
-      const int j = pairs[k].j;
-      const double c = c_pair[k];
-      var_u += c * (obs.pixels[j] - u_bar).squaredNorm();
-      if (has_point && obs.valid[j]) var_p += c * (obs.points_in_cam[j] - p_bar).cwiseAbs2();
-      if (c > 0) {
-        const double log_c =
-            2 * pairs[k].logit - row_max - col_max[j] - log_row_sum - log_col_sum[j];
-        entropy -= (c / mass) * (log_c - log_mass);
-      }
-    }
-    var_u = var_u / mass + 0.25 * kappa_u_px_ * kappa_u_px_;
-    const double px_to_m = point_depth[i] / obs.camera.fx;
-    Vec3 sigma2;
-    if (has_point) {
-      sigma2 = var_p / p_mass + Vec3::Constant(0.25 * kappa_d_m_ * kappa_d_m_);
-    } else {
-      sigma2 = Vec3::Constant(var_u * px_to_m * px_to_m);
-    }
-    double mean_inv_var = 0;
-    for (int c = 0; c < 3; ++c) mean_inv_var += 1.0 / (sigma2[c] + options_.variance_epsilon_m2);
-    mean_inv_var /= 3.0;
-    const double matchability =
-        1.0 / (1.0 + std::exp(-(best_similarity_[i] - options_.matchability_center) /
-                              options_.matchability_width));
-    entropy_sum += entropy;
+    const PointSpread spread =
+        Spread(in, softmax, i, PointMass{mass, p_mass, u_bar, p_bar, has_point});
+    entropy_sum += spread.entropy;
     out.point_index.push_back(static_cast<int>(i));
     out.u_bar.push_back(u_bar);
     out.p_bar_in_cam.push_back(p_bar);
     out.has_point.push_back(has_point ? 1 : 0);
     out.row_mass.push_back(mass);
-    out.weight.push_back(matchability * mass * mean_inv_var);
+    out.weight.push_back(spread.matchability * mass * spread.mean_inv_var);
     if (want_tokens && slot_of_point_[i] >= 0 && dim > 0) {
       Eigen::VectorXf f = Eigen::VectorXf::Zero(dim);
       for (int k = b; k < e; ++k) {
@@ -251,6 +243,58 @@ SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
     if (c > 1) out.num_duplicate_assignments += c - 1;
   }
   return out;
+}
+
+// Spread of object point i's assignment: 2D spread converted to metres at the point's depth,
+// and the 3D spread where scene points exist; a floor of half a kappa keeps weights bounded.
+// Entropy of q = C / mass with log C = 2 L - row_max - col_max - log(row_sum) - log(col_sum).
+GeoCorrMatcher::PointSpread GeoCorrMatcher::Spread(const CandidatePairs& in,
+                                                   const DualSoftmax& softmax, size_t i,
+                                                   const PointMass& m) const {
+  const Observation& obs = *observation_;
+  const std::vector<PairLogit>& pairs = in.pairs;
+  const int b = in.row_begin[i], e = in.row_begin[i + 1];
+  double var_u = 0, entropy = 0;
+  Vec3 var_p = Vec3::Zero();
+  const double log_mass = std::log(m.mass);
+  for (int k = b; k < e; ++k) {
+    const int j = pairs[k].j;
+    const double c = softmax.c_pair[k];
+    var_u += c * (obs.pixels[j] - m.u_bar).squaredNorm();
+    if (m.has_point && obs.valid[j]) var_p += c * (obs.points_in_cam[j] - m.p_bar).cwiseAbs2();
+    if (c > 0) {
+      const double log_c = 2 * pairs[k].logit - softmax.row_max[i] - softmax.col_max[j] -
+                           softmax.log_row_sum[i] - softmax.log_col_sum[j];
+      entropy -= (c / m.mass) * (log_c - log_mass);
+    }
+  }
+  var_u = var_u / m.mass + 0.25 * kappa_u_px_ * kappa_u_px_;
+  const double px_to_m = in.point_depth_m[i] / obs.camera.fx;
+  Vec3 sigma2;
+  if (m.has_point) {
+    sigma2 = var_p / m.p_mass + Vec3::Constant(0.25 * kappa_d_m_ * kappa_d_m_);
+  } else {
+    sigma2 = Vec3::Constant(var_u * px_to_m * px_to_m);
+  }
+  PointSpread out;
+  out.entropy = entropy;
+  for (int c = 0; c < 3; ++c) out.mean_inv_var += 1.0 / (sigma2[c] + options_.variance_epsilon_m2);
+  out.mean_inv_var /= 3.0;
+  out.matchability = 1.0 / (1.0 + std::exp(-(best_similarity_[i] - options_.matchability_center) /
+                                           options_.matchability_width));
+  return out;
+}
+
+// Algorithm 1 lines 5-6: pairs with logits L, dual softmax C, GeoCorr aggregation.
+SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
+  if (observation_ == nullptr || observation_->size() == 0) return {};
+  const CandidatePairs pairs = CollectPairs(cam_from_obj);
+  if (pairs.pairs.empty()) {
+    SoftCorrespondences out;
+    out.num_visible_points = pairs.num_visible_points;
+    return out;
+  }
+  return Aggregate(pairs, ComputeDualSoftmax(pairs));
 }
 
 }  // namespace grcpose

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 
 #include "grcpose/core/error.h"
 #include "grcpose/core/parallel.h"
@@ -130,13 +129,17 @@ RefineResult Tracker::RefineAgainst(const FrameInput& frame, const cv::Mat& mask
   return RefinePose(in, start, ro);
 }
 
-void Tracker::Reset() {
+void Tracker::ResetPosterior() {
   filter_.Reset();
   memory_.Reset();
-  previous_ = Previous{};
   prev_candidates_.clear();
   prev_log_q_.clear();
   low_confidence_frames_ = 0;
+}
+
+void Tracker::Reset() {
+  ResetPosterior();
+  previous_ = Previous{};
 }
 
 std::vector<Sim3d> Tracker::Propagate(const Sim3d& world_motion,
@@ -225,23 +228,12 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
   return unmoved.support > moved.support ? unmoved : moved;
 }
 
-StepResult Tracker::Step(const FrameInput& input) {
-  const auto t_start = Clock::now();
-  if (const std::string e = ValidateFrame(input); !e.empty()) {
-    throw InputError("frame " + std::to_string(input.frame_index), e);
-  }
-  StepResult result;
-  result.frame_index = input.frame_index;
-  cv::Mat gray;
-  cv::cvtColor(input.bgr, gray, cv::COLOR_BGR2GRAY);
-
-  // A frame without a mask gets one predicted from the posterior, after its motion (estimated
-  // inside the region where the object can be).
+bool Tracker::PredictMissingMask(StepFrame& state, StepResult& result) const {
   auto t0 = Clock::now();
-  FrameInput frame = input;
+  FrameInput& frame = state.frame;
   bool motion_done = false;
   if (frame.mask.empty() && options_.predict_missing_masks) {
-    result.motion = EstimateMotion(frame, gray, MotionRegion(frame));
+    result.motion = EstimateMotion(frame, state.gray, MotionRegion(frame));
     result.ms_motion = MsSince(t0);
     t0 = Clock::now();
     const MaskPrediction prediction = PredictMask(frame, result.motion);
@@ -254,222 +246,239 @@ StepResult Tracker::Step(const FrameInput& input) {
     result.mask_source = MaskSource::kNone;
   }
   result.ms_mask = MsSince(t0);
+  return motion_done;
+}
 
-  t0 = Clock::now();
-  const DenseDescriptors descriptors = extractor_.Extract(frame.bgr, frame.mask, frame.frame_index);
+Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& result) const {
+  StepFrame state;
+  state.frame = input;
+  cv::cvtColor(input.bgr, state.gray, cv::COLOR_BGR2GRAY);
+  // A frame without a mask gets one predicted from the posterior, after its motion (estimated
+  // inside the region where the object can be).
+  const bool motion_done = PredictMissingMask(state, result);
+  const FrameInput& frame = state.frame;
+
+  auto t0 = Clock::now();
+  state.descriptors = extractor_.Extract(frame.bgr, frame.mask, frame.frame_index);
   result.ms_descriptors = MsSince(t0);
-  cv::Mat mask = frame.mask.empty() ? cv::Mat::zeros(gray.size(), CV_8U) : cv::Mat(frame.mask > 0);
+  state.mask =
+      frame.mask.empty() ? cv::Mat::zeros(state.gray.size(), CV_8U) : cv::Mat(frame.mask > 0);
 
   // Relative motion dG_{t-1 -> t} from scene alignment.
   t0 = Clock::now();
-  const double diameter_prev = object_.diameter_m * scale_estimate_.value_or(1.0);
   if (!motion_done) {
-    result.motion = EstimateMotion(frame, gray, mask);
+    result.motion = EstimateMotion(frame, state.gray, state.mask);
     result.ms_motion = MsSince(t0);
   }
-  const MotionEdge& edge = result.motion.edge;
-  const Sim3d motion = edge.Valid() ? result.motion.Motion() : Sim3d::Identity();
-
-  // H_prop: previous high-posterior candidates moved by dG (identity when the edge is invalid).
-  std::vector<Sim3d> propagated = Propagate(motion, frame.cam_from_world);
+  state.motion = result.motion.edge.Valid() ? result.motion.Motion() : Sim3d::Identity();
 
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
   const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
                                                        options_.refine.with_proxy_depth);
-  const bool mask_usable = refine_on &&
-                           cv::countNonZero(mask) >= options_.frame.observation.min_mask_pixels &&
-                           (result.mask_source == MaskSource::kGiven ||
-                            (result.mask_source == MaskSource::kPredicted && result.mask_reliable));
-  const bool can_refine = mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
-  result.refine_mask_usable = mask_usable;
-  // Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.
-  if (can_refine && options_.refine.propagated > 0 && !propagated.empty()) {
-    t0 = Clock::now();
-    const int n = std::min<int>(options_.refine.propagated, static_cast<int>(propagated.size()));
-    std::vector<RefineResult> refined(n);
-    ParallelFor(n, options_.frame.num_threads, [&](int i) {
-      refined[i] = RefineAgainst(frame, mask, mask_usable, propagated[i], std::nullopt);
-    });
-    for (int i = 0; i < n; ++i) {
-      ++result.refine.propagated_refined;
-      if (!refined[i].accepted || !refined[i].cam_from_obj.AllFinite()) continue;
-      ++result.refine.propagated_accepted;
-      propagated[i] = refined[i].cam_from_obj;
-    }
-    result.ms_refine += MsSince(t0);
-  }
+  state.mask_usable = refine_on &&
+                      cv::countNonZero(state.mask) >= options_.frame.observation.min_mask_pixels &&
+                      (result.mask_source == MaskSource::kGiven ||
+                       (result.mask_source == MaskSource::kPredicted && result.mask_reliable));
+  state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
+  result.refine_mask_usable = state.mask_usable;
+  return state;
+}
 
-  // Per-frame estimate with the memory of the previous posterior.
-  t0 = Clock::now();
+// Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.
+void Tracker::RefinePropagated(const StepFrame& state, std::vector<Sim3d>& propagated,
+                               StepResult& result) const {
+  if (!state.can_refine || options_.refine.propagated <= 0 || propagated.empty()) return;
+  const auto t0 = Clock::now();
+  const int n = std::min<int>(options_.refine.propagated, static_cast<int>(propagated.size()));
+  std::vector<RefineResult> refined(n);
+  ParallelFor(n, options_.frame.num_threads, [&](int i) {
+    refined[i] =
+        RefineAgainst(state.frame, state.mask, state.mask_usable, propagated[i], std::nullopt);
+  });
+  for (int i = 0; i < n; ++i) {
+    ++result.refine.propagated_refined;
+    if (!refined[i].accepted || !refined[i].cam_from_obj.AllFinite()) continue;
+    ++result.refine.propagated_accepted;
+    propagated[i] = refined[i].cam_from_obj;
+  }
+  result.ms_refine += MsSince(t0);
+}
+
+Eigen::MatrixXf Tracker::MemoryRows() const {
   Eigen::MatrixXf memory_rows;
-  if (options_.use_memory && memory_.num_candidates() > 0 && !prev_log_q_.empty()) {
-    memory_rows =
-        Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(object_.samples.size()), extractor_.Dim());
-    for (int h = 0; h < memory_.num_candidates() && h < static_cast<int>(prev_log_q_.size()); ++h) {
-      const float q = static_cast<float>(std::exp(prev_log_q_[h]));
-      if (q < 1e-4f) continue;
-      const auto m = memory_.Memory(h);
-      for (size_t a = 0; a < memory_slots_.size(); ++a) {
-        memory_rows.row(memory_slots_[a]) += q * m.row(static_cast<Eigen::Index>(a));
-      }
+  if (!options_.use_memory || memory_.num_candidates() <= 0 || prev_log_q_.empty()) {
+    return memory_rows;
+  }
+  memory_rows =
+      Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(object_.samples.size()), extractor_.Dim());
+  for (int h = 0; h < memory_.num_candidates() && h < static_cast<int>(prev_log_q_.size()); ++h) {
+    const float q = static_cast<float>(std::exp(prev_log_q_[h]));
+    if (q < 1e-4f) continue;
+    const auto m = memory_.Memory(h);
+    for (size_t a = 0; a < memory_slots_.size(); ++a) {
+      memory_rows.row(memory_slots_[a]) += q * m.row(static_cast<Eigen::Index>(a));
     }
   }
-  const FrameEstimate estimate =
-      estimator_.Estimate(frame, descriptors, propagated, scale_estimate_, memory_rows);
-  result.ms_frame = MsSince(t0);
-  result.diagnostics = estimate.diagnostics;
-  result.visible = estimate.visible;
+  return memory_rows;
+}
 
-  // Candidates of this frame: the estimate's rows, or (object invisible) the propagated ones.
-  std::vector<PoseCandidate> candidates = estimate.candidates;
-  std::vector<double> confidences;
-  double observability = 0;
-  if (!candidates.empty()) {
+Tracker::StepCandidates Tracker::CandidatesOf(const FrameEstimate& estimate,
+                                              const std::vector<Sim3d>& propagated,
+                                              const Sim3d& cam_from_world) {
+  StepCandidates out;
+  out.candidates = estimate.candidates;
+  if (!out.candidates.empty()) {
     for (const CandidateResiduals& r : estimate.residuals)
-      confidences.push_back(EmissionConfidence(r));
-    observability = std::clamp(estimate.residuals[estimate.best].visible_ratio, 0.05, 1.0);
+      out.confidences.push_back(EmissionConfidence(r));
+    out.observability = std::clamp(estimate.residuals[estimate.best].visible_ratio, 0.05, 1.0);
   } else {
-    candidates = PropagatedCandidates(propagated, frame.cam_from_world);
-    confidences.assign(candidates.size(), 0.0);
+    out.candidates = PropagatedCandidates(propagated, cam_from_world);
+    out.confidences.assign(out.candidates.size(), 0.0);
   }
-  result.num_candidates = static_cast<int>(candidates.size());
+  return out;
+}
 
-  // A row's silhouette term needs a mask that is not much smaller than its silhouette.
-  auto row_mask_usable = [&](int row) {
-    return row < 0 || row >= static_cast<int>(estimate.residuals.size()) ||
-           estimate.residuals[row].visible_ratio >= options_.refine.min_visible_ratio;
-  };
-  // Stage 2: the rows of highest emission are refined before the filter.
-  if (can_refine && estimate.visible && options_.refine.candidates > 0 && !confidences.empty()) {
-    t0 = Clock::now();
-    const std::vector<int> rows = TopIndices(confidences, options_.refine.candidates);
-    std::vector<RefineResult> refined(rows.size());
-    ParallelFor(static_cast<int>(rows.size()), options_.frame.num_threads, [&](int i) {
-      refined[i] = RefineAgainst(frame, mask, mask_usable && row_mask_usable(rows[i]),
-                                 candidates[rows[i]].cam_from_obj, std::nullopt);
-    });
-    for (size_t i = 0; i < rows.size(); ++i) {
-      ++result.refine.candidates_refined;
-      if (!refined[i].accepted || !refined[i].cam_from_obj.AllFinite()) continue;
-      ++result.refine.candidates_accepted;
-      candidates[rows[i]].cam_from_obj = refined[i].cam_from_obj;
-      candidates[rows[i]].world_from_obj = frame.cam_from_world.Inverse() * refined[i].cam_from_obj;
-    }
-    result.ms_refine += MsSince(t0);
+bool Tracker::RowMaskUsable(const FrameEstimate& estimate, int row) const {
+  return row < 0 || row >= static_cast<int>(estimate.residuals.size()) ||
+         estimate.residuals[row].visible_ratio >= options_.refine.min_visible_ratio;
+}
+
+// Stage 2: the rows of highest emission are refined before the filter.
+void Tracker::RefineCandidates(const StepFrame& state, const FrameEstimate& estimate,
+                               StepCandidates& h_t, StepResult& result) const {
+  if (!state.can_refine || !estimate.visible || options_.refine.candidates <= 0 ||
+      h_t.confidences.empty()) {
+    return;
   }
-
-  // Temporal Bayesian filter (eq. 7 / A4).
-  t0 = Clock::now();
-  const double diameter =
-      estimate.metric_diameter_m > 0 ? estimate.metric_diameter_m : diameter_prev;
-  FrameSlice slice = MakeFrameSlice(candidates, edge, observability, diameter);
-  std::vector<double> log_q = filter_.Step(slice);
-  result.ms_filter = MsSince(t0);
-
-  // Stage 1: the causal MAP refined against this frame, then released as the refined pose or
-  // fused inside the trust region (eqs. 8 / A6); with feed_back it replaces the MAP row of
-  // H_prop and of the stored bank.
-  if (!log_q.empty()) result.unrefined_cam_from_obj = candidates[MapIndex(log_q)].cam_from_obj;
-  if (can_refine && estimate.visible && options_.refine.map && !log_q.empty()) {
-    t0 = Clock::now();
-    const int map = MapIndex(log_q);
-    const Sim3d parent = candidates[map].cam_from_obj;
-    std::optional<Sim3d> temporal;
-    if (edge.Valid() && last_pose_ && previous_.valid) {
-      temporal =
-          frame.cam_from_world * (motion * (previous_.cam_from_world.Inverse() * *last_pose_));
-    }
-    const bool map_mask_usable = mask_usable && row_mask_usable(map);
-    result.refine_mask_usable = map_mask_usable;
-    RefineResult r;
-    if (map_mask_usable || frame.depth_kind == DepthKind::kMeasured) {
-      r = RefineAgainst(frame, mask, map_mask_usable, parent, temporal);
-    } else {
-      r.cam_from_obj = parent;
-      r.message = "no usable mask (min_visible_ratio) and no measured depth";
-    }
-    RefineDiagnostics& d = result.refine;
-    d.ran = true;
-    d.loss_before = r.loss_before;
-    d.loss_after = r.loss_after;
-    d.iterations = r.iterations;
-    d.renders = r.renders;
-    d.accepted = r.accepted && r.cam_from_obj.AllFinite();
-    d.message = r.message;
-    // Trust region: eta_t over the posterior's candidates, iota_t from its mass and entropy.
-    std::vector<Mat3> rotations;
-    std::vector<double> weights;
-    for (size_t h = 0; h < candidates.size(); ++h) {
-      rotations.push_back(candidates[h].cam_from_obj.rotation);
-      weights.push_back(std::exp(log_q[h]));
-    }
-    d.support_radius_rad = SupportRadius(rotations, weights, parent.rotation);
-    const double log_k = std::log(static_cast<double>(candidates.size()));
-    const double entropy = std::log(std::max(1.0, EffectiveSupport(log_q)));
-    d.fusion_confidence = FusionConfidence(std::exp(log_q[map]), log_k > 0 ? entropy / log_k : 0.0);
-    FusionOptions fusion;
-    fusion.confidence = d.fusion_confidence;
-    fusion.min_support_radius_rad = options_.refine.min_support_radius_rad;
-    Sim3d released = parent;
-    if (d.accepted) {
-      d.fusion_weight = RotationFusionWeight(parent.rotation, r.cam_from_obj.rotation,
-                                             d.support_radius_rad, fusion);
-      released = options_.refine.output == RefineOutput::kFused
-                     ? FuseRotationTrustRegion(parent, r.cam_from_obj, d.support_radius_rad, fusion)
-                     : r.cam_from_obj;
-    }
-    if (!released.AllFinite()) released = parent;
-    d.rotation_change_rad = RotationDistance(released, parent);
-    d.translation_change_m = TranslationDistance(released, parent);
-    d.scale_change = parent.scale > 0 ? released.scale / parent.scale : 1.0;
-    if (options_.refine.feed_back) {
-      candidates[map].cam_from_obj = released;
-      candidates[map].world_from_obj = frame.cam_from_world.Inverse() * released;
-      slice.world_from_obj[map] = candidates[map].world_from_obj;
-    }
-    result.cam_from_obj = released;
-    result.ms_refine += MsSince(t0);
+  const auto t0 = Clock::now();
+  const FrameInput& frame = state.frame;
+  std::vector<PoseCandidate>& candidates = h_t.candidates;
+  const std::vector<int> rows = TopIndices(h_t.confidences, options_.refine.candidates);
+  std::vector<RefineResult> refined(rows.size());
+  ParallelFor(static_cast<int>(rows.size()), options_.frame.num_threads, [&](int i) {
+    refined[i] =
+        RefineAgainst(frame, state.mask, state.mask_usable && RowMaskUsable(estimate, rows[i]),
+                      candidates[rows[i]].cam_from_obj, std::nullopt);
+  });
+  for (size_t i = 0; i < rows.size(); ++i) {
+    ++result.refine.candidates_refined;
+    if (!refined[i].accepted || !refined[i].cam_from_obj.AllFinite()) continue;
+    ++result.refine.candidates_accepted;
+    candidates[rows[i]].cam_from_obj = refined[i].cam_from_obj;
+    candidates[rows[i]].world_from_obj = frame.cam_from_world.Inverse() * refined[i].cam_from_obj;
   }
+  result.ms_refine += MsSince(t0);
+}
 
-  // Posterior-gated surface memory (eq. 5).
-  t0 = Clock::now();
-  if (options_.use_memory && !log_q.empty()) {
-    const int k = static_cast<int>(candidates.size());
-    TransportMemory(k);
-    // Each candidate's memory row is updated from its own tokens only, so workers striding
-    // over h never touch the same row (and the result does not depend on their number).
-    const int rows = std::min(k, static_cast<int>(estimate.correspondences.size()));
-    auto update_rows = [&](int first, int stride) {
-      for (int h = first; h < rows; h += stride) {
-        const SoftCorrespondences& corr = estimate.correspondences[h];
-        if (corr.token_slot.empty()) continue;
-        const SlotObservation obs = AggregateSlotObservation(
-            corr.token_descriptors, corr.token_weight, corr.token_slot, memory_.num_slots());
-        memory_.Update(h, obs, observability, false);
-      }
-    };
-    if (options_.frame.num_threads >= 2 && rows > 1) {
-      std::thread second(update_rows, 1, 2);
-      update_rows(0, 2);
-      second.join();
-    } else {
-      update_rows(0, 1);
-    }
+// Lines 16-18: G^par = the MAP row, G^upd its refinement, released when l_meas did not
+// increase as the refined pose (refine.output = refined) or fused inside the trust region
+// (eqs. 8 / A6). With feed_back it replaces the MAP row of H_prop and of the stored bank.
+void Tracker::RefineMap(const StepFrame& state, const FrameEstimate& estimate,
+                        const std::vector<double>& log_q, StepCandidates& h_t, FrameSlice& slice,
+                        StepResult& result) const {
+  if (!state.can_refine || !estimate.visible || !options_.refine.map || log_q.empty()) return;
+  const auto t0 = Clock::now();
+  const FrameInput& frame = state.frame;
+  std::vector<PoseCandidate>& candidates = h_t.candidates;
+  const int map = MapIndex(log_q);
+  const Sim3d parent = candidates[map].cam_from_obj;
+  std::optional<Sim3d> temporal;
+  if (result.motion.edge.Valid() && last_pose_ && previous_.valid) {
+    temporal =
+        frame.cam_from_world * (state.motion * (previous_.cam_from_world.Inverse() * *last_pose_));
   }
-  result.ms_memory = MsSince(t0);
+  const bool map_mask_usable = state.mask_usable && RowMaskUsable(estimate, map);
+  result.refine_mask_usable = map_mask_usable;
+  RefineResult r;
+  if (map_mask_usable || frame.depth_kind == DepthKind::kMeasured) {
+    r = RefineAgainst(frame, state.mask, map_mask_usable, parent, temporal);
+  } else {
+    r.cam_from_obj = parent;
+    r.message = "no usable mask (min_visible_ratio) and no measured depth";
+  }
+  RefineDiagnostics& d = result.refine;
+  d.ran = true;
+  d.loss_before = r.loss_before;
+  d.loss_after = r.loss_after;
+  d.iterations = r.iterations;
+  d.renders = r.renders;
+  d.accepted = r.accepted && r.cam_from_obj.AllFinite();
+  d.message = r.message;
+  const Sim3d released = ReleaseRefined(candidates, log_q, r.cam_from_obj, d);
+  if (options_.refine.feed_back) {
+    candidates[map].cam_from_obj = released;
+    candidates[map].world_from_obj = frame.cam_from_world.Inverse() * released;
+    slice.world_from_obj[map] = candidates[map].world_from_obj;
+  }
+  result.cam_from_obj = released;
+  result.ms_refine += MsSince(t0);
+}
 
-  bank_rows_.Add(slice);
-  frame_cam_from_world_.push_back(frame.cam_from_world);
-  frame_confidences_.push_back(confidences);
+// The Outlet of line 17: eta_t over the posterior's candidates, iota_t from its mass and
+// entropy; the refined pose or its trust-region fusion with the MAP row (d.accepted), else
+// the MAP row.
+Sim3d Tracker::ReleaseRefined(const std::vector<PoseCandidate>& candidates,
+                              const std::vector<double>& log_q, const Sim3d& refined,
+                              RefineDiagnostics& d) const {
+  const int map = MapIndex(log_q);
+  const Sim3d parent = candidates[map].cam_from_obj;
+  std::vector<Mat3> rotations;
+  std::vector<double> weights;
+  for (size_t h = 0; h < candidates.size(); ++h) {
+    rotations.push_back(candidates[h].cam_from_obj.rotation);
+    weights.push_back(std::exp(log_q[h]));
+  }
+  d.support_radius_rad = SupportRadius(rotations, weights, parent.rotation);
+  const double log_k = std::log(static_cast<double>(candidates.size()));
+  const double entropy = std::log(std::max(1.0, EffectiveSupport(log_q)));
+  d.fusion_confidence = FusionConfidence(std::exp(log_q[map]), log_k > 0 ? entropy / log_k : 0.0);
+  FusionOptions fusion;
+  fusion.confidence = d.fusion_confidence;
+  fusion.min_support_radius_rad = options_.refine.min_support_radius_rad;
+  Sim3d released = parent;
+  if (d.accepted) {
+    d.fusion_weight =
+        RotationFusionWeight(parent.rotation, refined.rotation, d.support_radius_rad, fusion);
+    released = options_.refine.output == RefineOutput::kFused
+                   ? FuseRotationTrustRegion(parent, refined, d.support_radius_rad, fusion)
+                   : refined;
+  }
+  if (!released.AllFinite()) released = parent;
+  d.rotation_change_rad = RotationDistance(released, parent);
+  d.translation_change_m = TranslationDistance(released, parent);
+  d.scale_change = parent.scale > 0 ? released.scale / parent.scale : 1.0;
+  return released;
+}
 
+// Posterior-gated surface memory (eq. 5). Each candidate's memory row is updated from its own
+// tokens only, so the result does not depend on the number of workers.
+void Tracker::UpdateMemory(const FrameEstimate& estimate, const StepCandidates& h_t,
+                           const std::vector<double>& log_q) {
+  if (!options_.use_memory || log_q.empty()) return;
+  const int k = static_cast<int>(h_t.candidates.size());
+  TransportMemory(k);
+  const int rows = std::min(k, static_cast<int>(estimate.correspondences.size()));
+  ParallelFor(rows, options_.frame.num_threads, [&](int h) {
+    const SoftCorrespondences& corr = estimate.correspondences[h];
+    if (corr.token_slot.empty()) return;
+    const SlotObservation obs = AggregateSlotObservation(corr.token_descriptors, corr.token_weight,
+                                                         corr.token_slot, memory_.num_slots());
+    memory_.Update(h, obs, h_t.observability, false);
+  });
+}
+
+// Line 16: h_t^* = argmax q_t; the released pose, its confidence, and the posterior the next
+// frame propagates.
+void Tracker::ReleaseMap(const FrameEstimate& estimate, const StepCandidates& h_t,
+                         const std::vector<double>& log_q, StepResult& result) {
   if (!log_q.empty()) {
     const int map = MapIndex(log_q);
     result.has_pose = true;
-    if (!result.refine.ran) result.cam_from_obj = candidates[map].cam_from_obj;
+    if (!result.refine.ran) result.cam_from_obj = h_t.candidates[map].cam_from_obj;
     result.posterior_mass = std::exp(log_q[map]);
     result.effective_support = EffectiveSupport(log_q);
     // Confidence: the MAP row's absolute agreement, tempered by how concentrated the posterior is.
-    result.confidence = confidences[map] * std::sqrt(result.posterior_mass);
+    result.confidence = h_t.confidences[map] * std::sqrt(result.posterior_mass);
     if (!estimate.visible) result.confidence = std::min(0.05, 0.5 * last_confidence_);
     if (estimate.best >= 0) {
       result.framewise_cam_from_obj = estimate.candidates[estimate.best].cam_from_obj;
@@ -480,7 +489,7 @@ StepResult Tracker::Step(const FrameInput& input) {
     }
     if (!options_.frame.metric_scale) scale_estimate_ = result.cam_from_obj.scale;
     last_pose_ = result.cam_from_obj;
-    prev_candidates_ = candidates;
+    prev_candidates_ = h_t.candidates;
     prev_log_q_ = log_q;
   } else if (last_pose_) {
     // Never seen in this stretch: keep the last pose with low confidence.
@@ -490,33 +499,36 @@ StepResult Tracker::Step(const FrameInput& input) {
     result.confidence = result.framewise_confidence = std::min(0.05, 0.5 * last_confidence_);
   }
   last_confidence_ = result.confidence;
+}
 
-  // Loss handling: a run of low-confidence visible frames resets the posterior and memory.
-  if (estimate.visible && result.confidence < options_.lost_confidence) {
+// Loss handling: a run of low-confidence visible frames resets the posterior and memory.
+void Tracker::HandleLoss(bool visible, StepResult& result) {
+  if (visible && result.confidence < options_.lost_confidence) {
     if (++low_confidence_frames_ >= options_.frames_to_reset) {
-      filter_.Reset();
-      memory_.Reset();
-      prev_candidates_.clear();
-      prev_log_q_.clear();
-      low_confidence_frames_ = 0;
+      ResetPosterior();
       result.reset = true;
     }
   } else {
     low_confidence_frames_ = 0;
   }
+}
 
+// The colour model learns from given masks and from reliable predictions of visible frames.
+void Tracker::LearnMaskColours(const StepFrame& state, const StepResult& result) {
   unsupported_mask_frames_ =
       result.visible && result.mask_reliable ? 0 : unsupported_mask_frames_ + 1;
-  // The colour model learns from given masks and from reliable predictions of visible frames.
   if (options_.predict_missing_masks &&
       (result.mask_source == MaskSource::kGiven ||
        (result.mask_source == MaskSource::kPredicted && result.mask_reliable && result.visible))) {
-    mask_predictor_.Observe(frame.bgr, mask, result.mask_source == MaskSource::kGiven);
+    mask_predictor_.Observe(state.frame.bgr, state.mask, result.mask_source == MaskSource::kGiven);
   }
+}
 
-  // Keep only what the next frame's motion estimate needs.
-  previous_.gray = gray;
-  previous_.mask = mask;
+// Keep only what the next frame's motion estimate needs.
+void Tracker::KeepPrevious(const StepFrame& state, const StepResult& result) {
+  const FrameInput& frame = state.frame;
+  previous_.gray = state.gray;
+  previous_.mask = state.mask;
   previous_.depth = frame.depth;
   previous_.camera = frame.camera;
   previous_.cam_from_world = frame.cam_from_world;
@@ -526,10 +538,59 @@ StepResult Tracker::Step(const FrameInput& input) {
         RenderMesh(object_.mesh, result.cam_from_obj, frame.camera, kRenderDepth).depth;
   }
   previous_.valid = true;
+}
 
+// One causal step, as Algorithm 1 for frame t (line numbers there), with the refinement
+// stages 3, 2 and 1 of section 3.4 where they act.
+StepResult Tracker::Step(const FrameInput& input) {
+  const auto t_start = Clock::now();
+  if (const std::string e = ValidateFrame(input); !e.empty()) {
+    throw InputError("frame " + std::to_string(input.frame_index), e);
+  }
+  StepResult result;
+  result.frame_index = input.frame_index;
+  // Line 1: I_t, M_t (predicted when missing), f^s_t, and dG_{t-1 -> t}.
+  const StepFrame state = ObserveFrame(input, result);
+  const FrameInput& frame = state.frame;
+  const double diameter_prev = object_.diameter_m * scale_estimate_.value_or(1.0);
+  // Line 9: H_prop, the previous high-posterior candidates moved by dG.
+  std::vector<Sim3d> propagated = Propagate(state.motion, frame.cam_from_world);
+  RefinePropagated(state, propagated, result);
+  // Lines 4-10: H_retr, H_2D3D, H_3D3D, the pool, matcher, solver and emission e_t(h).
+  auto t0 = Clock::now();
+  const FrameEstimate estimate =
+      estimator_.Estimate(frame, state.descriptors, propagated, scale_estimate_, MemoryRows());
+  result.ms_frame = MsSince(t0);
+  result.diagnostics = estimate.diagnostics;
+  result.visible = estimate.visible;
+  StepCandidates h_t = CandidatesOf(estimate, propagated, frame.cam_from_world);
+  result.num_candidates = static_cast<int>(h_t.candidates.size());
+  RefineCandidates(state, estimate, h_t, result);
+  // Line 14: log q_t, the temporal Bayesian filter (eq. 7 / A4).
+  t0 = Clock::now();
+  const double diameter =
+      estimate.metric_diameter_m > 0 ? estimate.metric_diameter_m : diameter_prev;
+  FrameSlice slice =
+      MakeFrameSlice(h_t.candidates, result.motion.edge, h_t.observability, diameter);
+  const std::vector<double> log_q = filter_.Step(slice);
+  result.ms_filter = MsSince(t0);
+  // Lines 16-18: the MAP row, refined and released.
+  if (!log_q.empty()) result.unrefined_cam_from_obj = h_t.candidates[MapIndex(log_q)].cam_from_obj;
+  RefineMap(state, estimate, log_q, h_t, slice, result);
+  t0 = Clock::now();
+  UpdateMemory(estimate, h_t, log_q);
+  result.ms_memory = MsSince(t0);
+  // Line 10: Store, the frame's slice of the candidate bank for Finish().
+  bank_rows_.Add(slice);
+  frame_cam_from_world_.push_back(frame.cam_from_world);
+  frame_confidences_.push_back(h_t.confidences);
+  ReleaseMap(estimate, h_t, log_q, result);
+  HandleLoss(estimate.visible, result);
+  LearnMaskColours(state, result);
+  KeepPrevious(state, result);
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   steps_.push_back(result);
-  result.mask = mask;  // returned, not kept: Finish() needs no images
+  result.mask = state.mask;  // returned, not kept: Finish() needs no images
   return result;
 }
 

@@ -182,6 +182,56 @@ class Tracker {
     bool valid = false;
   };
 
+  // What Step() holds of the current frame once its mask, descriptors and motion are known.
+  struct StepFrame {
+    FrameInput frame;  // the input, with the predicted mask when none was given
+    cv::Mat gray;
+    cv::Mat mask;  // 0/255, zeros when there is none
+    DenseDescriptors descriptors;
+    Sim3d motion;              // dG_{t-1 -> t}, identity when the edge is invalid
+    bool mask_usable = false;  // the mask enters the refinements
+    bool can_refine = false;
+  };
+  // H_t of the frame: the estimate's rows (or, object invisible, the propagated candidates),
+  // their EmissionConfidence and o_t.
+  struct StepCandidates {
+    std::vector<PoseCandidate> candidates;
+    std::vector<double> confidences;
+    double observability = 0;
+  };
+
+  // The stages of Step(), in order.
+  StepFrame ObserveFrame(const FrameInput& input, StepResult& result) const;
+  // For a frame without a mask (predict_missing_masks): its motion, then a predicted mask.
+  // Returns whether the motion was estimated.
+  bool PredictMissingMask(StepFrame& state, StepResult& result) const;
+  void RefinePropagated(const StepFrame& state, std::vector<Sim3d>& propagated,
+                        StepResult& result) const;
+  // The surface memory of the previous posterior as N_o x C rows (empty when unused).
+  Eigen::MatrixXf MemoryRows() const;
+  static StepCandidates CandidatesOf(const FrameEstimate& estimate,
+                                     const std::vector<Sim3d>& propagated,
+                                     const Sim3d& cam_from_world);
+  void RefineCandidates(const StepFrame& state, const FrameEstimate& estimate, StepCandidates& h_t,
+                        StepResult& result) const;
+  void RefineMap(const StepFrame& state, const FrameEstimate& estimate,
+                 const std::vector<double>& log_q, StepCandidates& h_t, FrameSlice& slice,
+                 StepResult& result) const;
+  Sim3d ReleaseRefined(const std::vector<PoseCandidate>& candidates,
+                       const std::vector<double>& log_q, const Sim3d& refined,
+                       RefineDiagnostics& d) const;
+  void UpdateMemory(const FrameEstimate& estimate, const StepCandidates& h_t,
+                    const std::vector<double>& log_q);
+  void ReleaseMap(const FrameEstimate& estimate, const StepCandidates& h_t,
+                  const std::vector<double>& log_q, StepResult& result);
+  void HandleLoss(bool visible, StepResult& result);
+  void LearnMaskColours(const StepFrame& state, const StepResult& result);
+  void KeepPrevious(const StepFrame& state, const StepResult& result);
+  // A row's silhouette term needs a mask that is not much smaller than its silhouette.
+  bool RowMaskUsable(const FrameEstimate& estimate, int row) const;
+  // Forgets the posterior, the memory and the loss count (Reset() and a loss reset).
+  void ResetPosterior();
+
   // The top num_propagated previous candidates moved by a world-frame motion, in the camera.
   std::vector<Sim3d> Propagate(const Sim3d& world_motion, const Sim3d& cam_from_world) const;
   static std::vector<PoseCandidate> PropagatedCandidates(const std::vector<Sim3d>& cam_from_obj,
