@@ -9,7 +9,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libnanoflann-dev libdeflate-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
-  clang-16 libfuzzer-16-dev libclang-rt-16-dev
+  clang-16 libfuzzer-16-dev libclang-rt-16-dev clang-tidy-16
 )
 
 missing=()

@@ -17,3 +17,4 @@ foreach(module core geometry mesh render io solvers refine features track eval s
     add_subdirectory(${module})
   endif()
 endforeach()
+add_subdirectory(lint)
