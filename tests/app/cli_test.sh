@@ -33,6 +33,18 @@ grep -qi nan "$W/r.csv" && fail "NaN in the results CSV"
   || fail "eval failed"
 grep -q '"ar"' "$W/e.json" || fail "eval JSON has no AR"
 
+# Tracks run in parallel (ParallelFor over the tracks): the poses do not depend on --threads.
+D2=$W/ds2
+"$G" synth --out "$D2" --seed 5 --scenes 2 --frames 2 --width 320 --height 240 > /dev/null \
+  || fail "synth of two scenes failed"
+for t in 1 2; do
+  "$G" track --dataset "$D2" --out "$W/threads$t.csv" --threads $t > /dev/null 2>&1 \
+    || fail "track --threads $t failed"
+done
+[ "$(wc -l < "$W/threads1.csv")" -eq 5 ] || fail "two tracks of two frames should give 4 rows"
+cmp -s <(cut -d, -f1-6 "$W/threads1.csv") <(cut -d, -f1-6 "$W/threads2.csv") \
+  || fail "track results depend on --threads"
+
 # Refinement (issue 14): every mode written, per-frame refine diagnostics finite; 0 iterations
 # turns it off.
 "$G" track --dataset "$D" --scene 0 --out "$W/rf.csv" --all-modes --refine-iters 20 \
