@@ -22,6 +22,7 @@
 #include "grcpose/io/image_io.h"
 #include "grcpose/io/ycbineoat.h"
 #include "grcpose/mesh/onboarding.h"
+#include "grcpose/track/depth_scale.h"
 
 namespace grcpose::app {
 namespace {
@@ -429,6 +430,44 @@ void WarnAboutMissingMasks(const TrackJobOptions& options, const TrackSource& sr
   }
 }
 
+// Proxy depth (a reconstruction of unknown global scale) with a known metric mesh scale (metric
+// CAD, or --mesh-to-model): per frame, the depth-units-per-metre ratio that makes a pose metric
+// (ProxyDepthScale, issue 14 item 4); 1 everywhere otherwise. A causal output uses the frames up
+// to its own, an offline one the whole sequence.
+std::vector<double> DepthUnitsPerMetre(const TrackJobOptions& options, const TrackSource& src,
+                                       const ObjectModel& model,
+                                       const std::vector<std::pair<Sim3d, double>>& poses,
+                                       const std::vector<char>& has_pose, bool causal) {
+  std::vector<double> ratios(poses.size(), 1.0);
+  if (options.depth != DepthKind::kProxy || (!src.metric_cad && !options.mesh_to_model))
+    return ratios;
+  auto depth_units_pose = [&](size_t k) {
+    return poses[k].first * model.model_from_obj().Inverse();
+  };
+  ProxyDepthScale scale;
+  if (!causal) {
+    for (size_t k = 0; k < poses.size(); ++k)
+      if (has_pose[k]) scale.Observe(depth_units_pose(k), poses[k].second);
+  }
+  for (size_t k = 0; k < poses.size(); ++k) {
+    if (!has_pose[k]) continue;
+    if (causal) scale.Observe(depth_units_pose(k), poses[k].second);
+    ratios[k] = scale.FrameRatio(depth_units_pose(k));
+  }
+  return ratios;
+}
+
+// Proxy depth cannot give a generated mesh a metric scale: without --mesh-to-model the poses keep
+// the scale of the depth reconstruction.
+void WarnAboutProxyScale(const TrackJobOptions& options, const TrackSource& src) {
+  if (options.depth != DepthKind::kProxy || src.metric_cad || options.mesh_to_model) return;
+  fmt::print(stderr,
+             "grcpose: warning: scene {} object {}: proxy depth and a generated mesh without "
+             "--mesh-to-model: translations are in the units of the depth reconstruction, not "
+             "metres (give the mesh's metric scale to get metric poses)\n",
+             src.scene_id, src.obj_id);
+}
+
 TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
                         const std::function<void()>& on_frame,
                         const std::function<void(const BadFrame&)>& on_bad_frame,
@@ -607,9 +646,17 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     return frame_seconds[k] + (mode == OutputMode::kCausal ? 0.0 : offline_per_frame);
   };
 
-  auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose,
-                      double time_s) -> std::optional<PoseEstimate> {
-    const Sim3d cam_from_model = model->CamFromModel(pose.first);
+  std::map<OutputMode, std::vector<double>> depth_units_per_metre;
+  depth_units_per_metre[options.mode] = DepthUnitsPerMetre(options, src, *model, poses, has_pose,
+                                                           options.mode == OutputMode::kCausal);
+  for (const auto& [mode, mp] : mode_poses) {
+    depth_units_per_metre[mode] = DepthUnitsPerMetre(options, src, *model, mp, mode_has_pose[mode],
+                                                     mode == OutputMode::kCausal);
+  }
+  auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose, double time_s,
+                      OutputMode mode) -> std::optional<PoseEstimate> {
+    Sim3d cam_from_model = model->CamFromModel(pose.first);
+    cam_from_model.translation /= depth_units_per_metre[mode][k];
     if (!cam_from_model.AllFinite()) return std::nullopt;
     PoseEstimate row;
     row.scene_id = src.scene_id;
@@ -624,7 +671,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     for (const auto& [mode, mp] : mode_poses) {
       for (size_t k = 0; k < src.im_ids.size(); ++k) {
         if (!mode_has_pose[mode][k]) continue;
-        if (auto row = make_row(k, mp[k], seconds_of(k, mode))) out.mode_rows[mode].push_back(*row);
+        if (auto row = make_row(k, mp[k], seconds_of(k, mode), mode))
+          out.mode_rows[mode].push_back(*row);
       }
     }
   }
@@ -633,7 +681,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     out.seconds += seconds_of(k, options.mode);
     ++out.frames;
     if (!has_pose[k]) continue;
-    const std::optional<PoseEstimate> row = make_row(k, poses[k], seconds_of(k, options.mode));
+    const std::optional<PoseEstimate> row =
+        make_row(k, poses[k], seconds_of(k, options.mode), options.mode);
     if (!row) continue;
     out.rows.push_back(*row);
     out.frame_outputs.push_back(
@@ -690,7 +739,10 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
                bad.scene_id, bad.obj_id, bad.reason);
   };
 
-  for (const TrackSource& s : sources) WarnAboutMissingMasks(options, s);
+  for (const TrackSource& s : sources) {
+    WarnAboutMissingMasks(options, s);
+    WarnAboutProxyScale(options, s);
+  }
   // --masks-out: written while tracking into a staging folder, moved into place on success.
   std::optional<fs::path> masks_staging;
   if (options.masks_out) {

@@ -242,7 +242,10 @@ Sim3d ObjectModel::CamFromModel(const Sim3d& cam_from_obj) const {
 TrackerOptions DeriveTrackerOptions(const ObjectModel& model, DepthKind depth,
                                     const TrackerOptions& base) {
   TrackerOptions options = base;
-  options.frame.metric_scale = model.metric() || depth == DepthKind::kNone;
+  // Proxy depth has its own global scale: even metric CAD takes a free scale there, which then
+  // measures the depth's scale (ProxyDepthScale in the command line's output stage).
+  options.frame.metric_scale =
+      depth == DepthKind::kNone || (model.metric() && depth != DepthKind::kProxy);
   options.frame.seed = model.options().seed;
   options.motion.seed = model.options().seed;
   return options;
