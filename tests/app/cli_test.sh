@@ -87,6 +87,18 @@ ls "$W" | grep -q partial && fail "--masks-out left a staging folder behind"
   > /dev/null 2> "$W/m2.err" || fail "track --masks-mode every failed"
 grep -q "count as 'object not visible'" "$W/m2.err" || fail "no warning for --masks-mode every"
 
+# Proxy depth with a generated mesh: without --mesh-to-model a warning says the translations are
+# in the reconstruction's units; with it the poses are metric (no warning).
+"$G" track --dataset "$D" --scene 0 --depth proxy --mesh "$D/generated/obj_{obj_id}.ply" \
+  --out "$W/p1.csv" > /dev/null 2> "$W/p1.err" || fail "track --depth proxy failed: $(cat "$W/p1.err")"
+grep -q "units of the depth reconstruction" "$W/p1.err" || fail "no proxy scale warning: $(cat "$W/p1.err")"
+"$G" track --dataset "$D" --scene 0 --depth proxy --mesh "$D/generated/obj_{obj_id}.ply" \
+  --mesh-to-model "$D/generated/obj_{obj_id}_to_model.json" --out "$W/p2.csv" > /dev/null \
+  2> "$W/p2.err" || fail "track --depth proxy --mesh-to-model failed: $(cat "$W/p2.err")"
+grep -q "units of the depth reconstruction" "$W/p2.err" && fail "proxy warning despite --mesh-to-model"
+[ "$(wc -l < "$W/p2.csv")" -eq 5 ] || fail "proxy results should have 4 rows"
+grep -qi nan "$W/p2.csv" && fail "NaN in the proxy CSV"
+
 # --model-cache: the second run loads the object model and tracks the same poses.
 "$G" track --dataset "$D" --scene 0 --model-cache "$W/models" --out "$W/c1.csv" > /dev/null 2>&1 \
   || fail "track with --model-cache failed"
