@@ -17,6 +17,7 @@
 #include "grcpose/geometry/sim3.h"         // Sim3d, Mat3, Vec3
 #include "grcpose/io/image_io.h"           // ReadColorImage, ReadDepthImage, ReadMaskImage
 #include "grcpose/io/ycbineoat.h"          // OpenYcbInEoat (FoundationPose-style folders)
+#include "grcpose/track/depth_scale.h"     // ProxyDepthScale (metric poses on proxy depth)
 #include "grcpose/track/mask_predictor.h"  // MaskSource
 #include "grcpose/track/multi_tracker.h"   // MultiTracker
 #include "grcpose/track/object_model.h"    // ObjectModel, ObjectModelOptions, DeriveTrackerOptions
