@@ -22,6 +22,7 @@
 #include "grcpose/io/image_io.h"
 #include "grcpose/io/ycbineoat.h"
 #include "grcpose/mesh/onboarding.h"
+#include "grcpose/track/depth_scale.h"
 
 namespace grcpose::app {
 namespace {
@@ -434,6 +435,44 @@ void WarnAboutMissingMasks(const TrackJobOptions& options, const TrackSource& sr
   }
 }
 
+// Proxy depth (a reconstruction of unknown global scale) with a known metric mesh scale (metric
+// CAD, or --mesh-to-model): per frame, the depth-units-per-metre ratio that makes a pose metric
+// (ProxyDepthScale, issue 14 item 4); 1 everywhere otherwise. A causal output uses the frames up
+// to its own, an offline one the whole sequence.
+std::vector<double> DepthUnitsPerMetre(const TrackJobOptions& options, const TrackSource& src,
+                                       const ObjectModel& model,
+                                       const std::vector<std::pair<Sim3d, double>>& poses,
+                                       const std::vector<char>& has_pose, bool causal) {
+  std::vector<double> ratios(poses.size(), 1.0);
+  if (options.depth != DepthKind::kProxy || (!src.metric_cad && !options.mesh_to_model))
+    return ratios;
+  auto depth_units_pose = [&](size_t k) {
+    return poses[k].first * model.model_from_obj().Inverse();
+  };
+  ProxyDepthScale scale;
+  if (!causal) {
+    for (size_t k = 0; k < poses.size(); ++k)
+      if (has_pose[k]) scale.Observe(depth_units_pose(k), poses[k].second);
+  }
+  for (size_t k = 0; k < poses.size(); ++k) {
+    if (!has_pose[k]) continue;
+    if (causal) scale.Observe(depth_units_pose(k), poses[k].second);
+    ratios[k] = scale.FrameRatio(depth_units_pose(k));
+  }
+  return ratios;
+}
+
+// Proxy depth cannot give a generated mesh a metric scale: without --mesh-to-model the poses keep
+// the scale of the depth reconstruction.
+void WarnAboutProxyScale(const TrackJobOptions& options, const TrackSource& src) {
+  if (options.depth != DepthKind::kProxy || src.metric_cad || options.mesh_to_model) return;
+  fmt::print(stderr,
+             "grcpose: warning: scene {} object {}: proxy depth and a generated mesh without "
+             "--mesh-to-model: translations are in the units of the depth reconstruction, not "
+             "metres (give the mesh's metric scale to get metric poses)\n",
+             src.scene_id, src.obj_id);
+}
+
 // The object model of a track (onboarding, template bank, extractor; from the cache when one
 // is given).
 std::shared_ptr<const ObjectModel> LoadObjectModel(const TrackJobOptions& options,
@@ -616,9 +655,12 @@ void RefineOffline(const TrackJobOptions& options, const TrackSource& src, const
 }
 
 // The BOP row of frame k (the pose in the dataset model's frame), or nullopt when not finite.
+// `depth_units_per_metre` divides the translation (proxy depth, DepthUnitsPerMetre; else 1).
 std::optional<PoseEstimate> ResultRow(const ObjectModel& model, const TrackSource& src, size_t k,
-                                      const PoseAndScore& pose, double time_s) {
-  const Sim3d cam_from_model = model.CamFromModel(pose.first);
+                                      const PoseAndScore& pose, double time_s,
+                                      double depth_units_per_metre) {
+  Sim3d cam_from_model = model.CamFromModel(pose.first);
+  cam_from_model.translation /= depth_units_per_metre;
   if (!cam_from_model.AllFinite()) return std::nullopt;
   PoseEstimate row;
   row.scene_id = src.scene_id;
@@ -641,11 +683,20 @@ void CollectRows(const TrackJobOptions& options, const TrackSource& src, const O
   auto seconds_of = [&](size_t k, OutputMode mode) {
     return frames.seconds[k] + (mode == OutputMode::kCausal ? 0.0 : decoded.seconds_per_frame);
   };
+  // Proxy depth: the depth's units per metre of each frame, per mode (1 otherwise).
+  std::map<OutputMode, std::vector<double>> depth_units_per_metre;
+  depth_units_per_metre[options.mode] =
+      DepthUnitsPerMetre(options, src, model, poses, has_pose, options.mode == OutputMode::kCausal);
+  for (const auto& [mode, mp] : decoded.mode_poses) {
+    depth_units_per_metre[mode] = DepthUnitsPerMetre(
+        options, src, model, mp, decoded.mode_has_pose.at(mode), mode == OutputMode::kCausal);
+  }
   if (options.all_modes) {
     for (const auto& [mode, mp] : decoded.mode_poses) {
       for (size_t k = 0; k < src.im_ids.size(); ++k) {
         if (!decoded.mode_has_pose.at(mode)[k]) continue;
-        if (auto row = ResultRow(model, src, k, mp[k], seconds_of(k, mode))) {
+        if (auto row = ResultRow(model, src, k, mp[k], seconds_of(k, mode),
+                                 depth_units_per_metre.at(mode)[k])) {
           out.mode_rows[mode].push_back(*row);
         }
       }
@@ -656,7 +707,8 @@ void CollectRows(const TrackJobOptions& options, const TrackSource& src, const O
     ++out.frames;
     if (!has_pose[k]) continue;
     const std::optional<PoseEstimate> row =
-        ResultRow(model, src, k, poses[k], seconds_of(k, options.mode));
+        ResultRow(model, src, k, poses[k], seconds_of(k, options.mode),
+                  depth_units_per_metre.at(options.mode)[k]);
     if (!row) continue;
     out.rows.push_back(*row);
     out.frame_outputs.push_back(
@@ -831,7 +883,10 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
                bad.scene_id, bad.obj_id, bad.reason);
   };
 
-  for (const TrackSource& s : sources) WarnAboutMissingMasks(options, s);
+  for (const TrackSource& s : sources) {
+    WarnAboutMissingMasks(options, s);
+    WarnAboutProxyScale(options, s);
+  }
   // --masks-out: written while tracking into a staging folder, moved into place on success.
   std::optional<fs::path> masks_staging;
   if (options.masks_out) {
