@@ -2,8 +2,8 @@
 # Lint.FunctionSize: no function in src/grcpose/**/*.cc longer than 120 lines (clang-tidy's
 # readability-function-size, LineThreshold 120, nothing else), run over the files of the build's
 # compile_commands.json. Usage: function_size.sh CLANG_TIDY BUILD_DIR SOURCE_DIR [JOBS]
-# A file whose content already passed is skipped (the check reads only the file's own function
-# bodies); the cache is BUILD_DIR/function_size_passed.
+# A file whose content already passed (same clang-tidy, same configuration) is skipped: the check
+# reads only the file's own function bodies. The record is BUILD_DIR/function_size_passed.
 set -euo pipefail
 clang_tidy=$1
 build_dir=$2
@@ -33,7 +33,8 @@ fi
 
 cache=$build_dir/function_size_passed
 touch "$cache"
-key_of() { printf '%s %s\n' "$(sha256sum "$1" | cut -d' ' -f1)" "$("$clang_tidy" --version | sha256sum | cut -c1-16)"; }
+tool_key=$({ "$clang_tidy" --version; echo "$config"; } | sha256sum | cut -c1-16)
+key_of() { printf '%s %s\n' "$(sha256sum "$1" | cut -d' ' -f1)" "$tool_key"; }
 todo=()
 for f in "${present[@]}"; do
   grep -qxF "$(key_of "$f")" "$cache" || todo+=("$f")
