@@ -347,6 +347,63 @@ TEST_P(TrackerTest, ResultsDoNotDependOnTheThreadCount) {
   }
 }
 
+// A cost that follows difficulty (issue 13): on an easy sequence most frames run the reduced
+// pool (H_prop alone, no retrieval), the full pool still comes every full_pool_every frames and
+// after the object was hidden, and the poses stay as good as the full pool's.
+TEST_P(TrackerTest, ReducedPoolFollowsAnEasyTrackAndFallsBackToTheFullPool) {
+  const PinholeCamera camera = testing::TestCamera();
+  const int hidden = 9;  // frame 9: object hidden
+  auto run = [&](int full_pool_every) {
+    TrackerOptions options;
+    options.frame.top_k = 24;
+    options.pool.full_pool_every = full_pool_every;
+    options.pool.min_confidence = 0.2;
+    options.pool.max_effective_support = 8.0;  // RGB only keeps H_eff at 3-6 here
+    Tracker tracker(options, object_, bank_, extractor_);
+    std::vector<StepResult> steps;
+    for (int t = 0; t < 14; ++t) {
+      FrameInput frame = testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam());
+      if (t == hidden) {
+        frame.mask.setTo(0);
+        frame.bgr.setTo(cv::Scalar(40, 160, 40));
+        if (!frame.depth.empty()) frame.depth.setTo(0.25f);
+      }
+      steps.push_back(tracker.Step(frame));
+    }
+    return steps;
+  };
+  const std::vector<StepResult> full = run(1), scheduled = run(4);
+  int reduced = 0;
+  int since_full = 0;
+  for (size_t t = 0; t < scheduled.size(); ++t) {
+    const StepResult& s = scheduled[t];
+    EXPECT_EQ(full[t].pool, PoolKind::kFull);
+    EXPECT_EQ(s.diagnostics.reduced_pool, s.pool == PoolKind::kReduced) << t;
+    if (s.pool == PoolKind::kReduced) {
+      ++reduced;
+      ++since_full;
+      EXPECT_EQ(s.diagnostics.num_retrieval, 0) << t;
+      EXPECT_LT(since_full, 4) << "the full pool must come every 4 frames, frame " << t;
+    } else {
+      since_full = 0;
+    }
+  }
+  EXPECT_EQ(scheduled[0].pool, PoolKind::kFull);
+  EXPECT_EQ(scheduled[hidden + 1].pool, PoolKind::kFull);  // after an invisible frame
+  EXPECT_GE(reduced, 4);
+  const Sim3d obj_from_mesh = object_.obj_from_mesh;
+  const bool rgb_only = GetParam() == DepthKind::kNone;
+  for (size_t t = 1; t < scheduled.size(); ++t) {
+    if (static_cast<int>(t) == hidden) continue;
+    const Sim3d truth = PoseAt(static_cast<int>(t)) * obj_from_mesh.Inverse();
+    const double full_deg = RotationDistance(full[t].cam_from_obj, truth) * 180 / M_PI;
+    const double deg = RotationDistance(scheduled[t].cam_from_obj, truth) * 180 / M_PI;
+    EXPECT_LT(deg, std::max(rgb_only ? 16.0 : 12.0, full_deg + 2.0)) << "frame " << t;
+    EXPECT_LT(TranslationDistance(scheduled[t].cam_from_obj, truth), rgb_only ? 0.04 : 0.015)
+        << "frame " << t;
+  }
+}
+
 // Proxy depth: no refinement unless with_proxy_depth (the lane default, by measurement).
 TEST_F(TrackerTest, ProxyDepthFramesAreRefinedOnlyWhenAskedTo) {
   const PinholeCamera camera = testing::TestCamera();

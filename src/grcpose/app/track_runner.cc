@@ -297,6 +297,8 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
           {"effective_support", s.effective_support},
           {"posterior_mass", s.posterior_mass},
           {"reset", s.reset},
+          {"pool", PoolKindName(s.pool)},
+          {"pool_fallback", s.pool_fallback},
           {"mask",
            {{"source", MaskSourceName(s.mask_source)},
             {"reliable", s.mask_reliable},

@@ -503,7 +503,7 @@ void DiagnoseSelected(const FrameContext& ctx, const Row& selected, double best_
 FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescriptors& descriptors,
                                        const std::vector<Sim3d>& propagated,
                                        std::optional<double> scale_hint,
-                                       const Eigen::MatrixXf& memory) const {
+                                       const Eigen::MatrixXf& memory, PoolKind pool_kind) const {
   FrameEstimate out;
   FrameDiagnostics& diag = out.diagnostics;
   Rng rng(options_.seed, static_cast<uint64_t>(frame.frame_index), "frame-estimator");
@@ -517,14 +517,20 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
   }
   const bool has_points = obs.HasScenePoints();
   const bool estimate_scale = !options_.metric_scale && has_points;
+  const bool reduced = pool_kind == PoolKind::kReduced && !propagated.empty();
+  diag.reduced_pool = reduced;
   const std::vector<RetrievedPose> retrieved = Timed(diag.ms_retrieval, [&] {
+    if (reduced) return std::vector<RetrievedPose>{};
     RetrievalQuery query{obs.mask, descriptors, obs.camera, obs.median_depth_m};
     query.object_scale = options_.metric_scale ? 1.0 : scale_hint.value_or(1.0);
     query.estimate_scale_from_depth = estimate_scale;
     return RetrieveTemplates(bank_, query, options_.retrieval);
   });
   diag.num_retrieval = static_cast<int>(retrieved.size());
-  const double scale = FrameScale(options_, retrieved, scale_hint);
+  // A reduced pool without a scale hint takes the leading propagated candidate's scale.
+  const double scale = reduced && !options_.metric_scale && !scale_hint
+                           ? propagated.front().scale
+                           : FrameScale(options_, retrieved, scale_hint);
   const double diameter = scale * object_.diameter_m;
   out.metric_diameter_m = diameter;
 
@@ -544,8 +550,9 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
   ctx.estimate_scale = estimate_scale;
   ctx.frame_index = frame.frame_index;
 
-  const std::vector<Proposal> geometric =
-      Timed(diag.ms_geometric, [&] { return ProposeGeometric(ctx, scale, diag); });
+  const std::vector<Proposal> geometric = Timed(diag.ms_geometric, [&] {
+    return reduced ? std::vector<Proposal>{} : ProposeGeometric(ctx, scale, diag);
+  });
   const std::vector<Proposal> pool =
       Timed(diag.ms_pool, [&] { return BuildPool(ctx, propagated, geometric, retrieved, diag); });
   std::vector<Row> rows = Timed(diag.ms_parents, [&] { return ScoreParents(ctx, pool, diag); });

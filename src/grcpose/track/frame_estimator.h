@@ -15,6 +15,7 @@
 #include "grcpose/track/fgh_solver.h"
 #include "grcpose/track/geocorr_matcher.h"
 #include "grcpose/track/observation.h"
+#include "grcpose/track/pool_schedule.h"
 
 namespace grcpose {
 
@@ -58,6 +59,7 @@ struct FrameDiagnostics {
   double inlier_at_01d = 0;          // selected: weighted fraction of correspondences within 0.1 d
   double duplicate_assignment_rate = 0;
   double residual_3d_rel = 0;  // selected: weighted mean 3D residual / d (depth lanes)
+  bool reduced_pool = false;   // the pool was H_prop alone (PoolKind::kReduced)
   // Wall time of each stage of FrameEstimator::Estimate, in order.
   double ms_observation = 0;  // BuildObservation
   double ms_retrieval = 0;    // RetrieveTemplates (H_retr)
@@ -91,11 +93,13 @@ class FrameEstimator {
 
   // Estimates one frame. `propagated` are H_prop candidates (cam_from_obj) from the tracker,
   // `scale_hint` the current scale estimate (generated meshes), `memory` the surface memory
-  // (N_o x C rows, may be empty).
+  // (N_o x C rows, may be empty). PoolKind::kReduced (track/pool_schedule.h) skips retrieval and
+  // the geometric proposals: the pool is H_prop alone, scored and refined as usual.
   FrameEstimate Estimate(const FrameInput& frame, const DenseDescriptors& descriptors,
                          const std::vector<Sim3d>& propagated = {},
                          std::optional<double> scale_hint = std::nullopt,
-                         const Eigen::MatrixXf& memory = {}) const;
+                         const Eigen::MatrixXf& memory = {},
+                         PoolKind pool_kind = PoolKind::kFull) const;
 
   // Object points that own a surface-memory slot (slot_of_point[i] >= 0) emit memory tokens.
   void SetMemorySlots(std::vector<int> slot_of_point) { slot_of_point_ = std::move(slot_of_point); }

@@ -68,6 +68,7 @@ std::string TrackerOptions::Validate() const {
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
   if (const std::string e = refine.Validate(); !e.empty()) return e;
+  if (const std::string e = pool.Validate(); !e.empty()) return e;
   return {};
 }
 
@@ -135,6 +136,7 @@ void Tracker::ResetPosterior() {
   prev_candidates_.clear();
   prev_log_q_.clear();
   low_confidence_frames_ = 0;
+  pool_state_ = PoolScheduleState{};
 }
 
 void Tracker::Reset() {
@@ -540,6 +542,46 @@ void Tracker::KeepPrevious(const StepFrame& state, const StepResult& result) {
   previous_.valid = true;
 }
 
+FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<Sim3d>& propagated,
+                                     StepResult& result) const {
+  const auto t0 = Clock::now();
+  const FrameInput& frame = state.frame;
+  const Eigen::MatrixXf memory = MemoryRows();
+  result.pool = propagated.empty() || !last_pose_ || !previous_.valid
+                    ? PoolKind::kFull
+                    : ChoosePool(options_.pool, pool_state_, result.motion.edge.Valid());
+  FrameEstimate estimate = estimator_.Estimate(frame, state.descriptors, propagated,
+                                               scale_estimate_, memory, result.pool);
+  if (result.pool == PoolKind::kReduced) {
+    // The prediction: the last output moved by dG.
+    const Sim3d predicted =
+        frame.cam_from_world * (state.motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+    const bool agrees =
+        estimate.visible && estimate.best >= 0 &&
+        ReducedPoolAgrees(options_.pool, predicted, estimate.candidates[estimate.best].cam_from_obj,
+                          object_.diameter_m * predicted.scale, estimate.confidence);
+    if (!agrees) {
+      result.pool = PoolKind::kFull;
+      result.pool_fallback = true;
+      estimate = estimator_.Estimate(frame, state.descriptors, propagated, scale_estimate_, memory,
+                                     PoolKind::kFull);
+    }
+  }
+  result.ms_frame = MsSince(t0);
+  return estimate;
+}
+
+void Tracker::UpdatePoolState(const StepResult& result) {
+  PoolScheduleState& s = pool_state_;
+  s.has_previous = true;
+  s.last_reset = result.reset;
+  s.last_visible = result.visible;
+  s.frames_since_full = result.pool == PoolKind::kFull ? 0 : s.frames_since_full + 1;
+  s.last_effective_support = result.effective_support;
+  s.previous_confidence = s.last_confidence;
+  s.last_confidence = result.confidence;
+}
+
 // One causal step, as Algorithm 1 for frame t (line numbers there), with the refinement
 // stages 3, 2 and 1 of section 3.4 where they act.
 StepResult Tracker::Step(const FrameInput& input) {
@@ -557,17 +599,14 @@ StepResult Tracker::Step(const FrameInput& input) {
   std::vector<Sim3d> propagated = Propagate(state.motion, frame.cam_from_world);
   RefinePropagated(state, propagated, result);
   // Lines 4-10: H_retr, H_2D3D, H_3D3D, the pool, matcher, solver and emission e_t(h).
-  auto t0 = Clock::now();
-  const FrameEstimate estimate =
-      estimator_.Estimate(frame, state.descriptors, propagated, scale_estimate_, MemoryRows());
-  result.ms_frame = MsSince(t0);
+  const FrameEstimate estimate = EstimateFrame(state, propagated, result);
   result.diagnostics = estimate.diagnostics;
   result.visible = estimate.visible;
   StepCandidates h_t = CandidatesOf(estimate, propagated, frame.cam_from_world);
   result.num_candidates = static_cast<int>(h_t.candidates.size());
   RefineCandidates(state, estimate, h_t, result);
   // Line 14: log q_t, the temporal Bayesian filter (eq. 7 / A4).
-  t0 = Clock::now();
+  auto t0 = Clock::now();
   const double diameter =
       estimate.metric_diameter_m > 0 ? estimate.metric_diameter_m : diameter_prev;
   FrameSlice slice =
@@ -586,6 +625,7 @@ StepResult Tracker::Step(const FrameInput& input) {
   frame_confidences_.push_back(h_t.confidences);
   ReleaseMap(estimate, h_t, log_q, result);
   HandleLoss(estimate.visible, result);
+  UpdatePoolState(result);
   LearnMaskColours(state, result);
   KeepPrevious(state, result);
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
@@ -629,6 +669,7 @@ StepResult Tracker::SkipFrame(int frame_index, const std::optional<Sim3d>& cam_f
   result.framewise_cam_from_obj = result.cam_from_obj;
   result.confidence = result.framewise_confidence = std::min(0.05, 0.5 * last_confidence_);
   last_confidence_ = result.confidence;
+  UpdatePoolState(result);  // not visible: the next frame runs the full pool
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   steps_.push_back(result);
   return result;

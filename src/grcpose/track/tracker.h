@@ -11,6 +11,7 @@
 #include "grcpose/track/frame_estimator.h"
 #include "grcpose/track/mask_predictor.h"
 #include "grcpose/track/object_model.h"
+#include "grcpose/track/pool_schedule.h"
 #include "grcpose/track/relative_motion.h"
 #include "grcpose/track/surface_memory.h"
 #include "grcpose/track/temporal_filter.h"
@@ -105,6 +106,8 @@ struct TrackerOptions {
   bool predict_missing_masks = true;
   MaskPredictorOptions mask;
   TrackRefineOptions refine;
+  // Which pool each frame runs (issue 13): full_pool_every = 1 runs the full pool every frame.
+  PoolScheduleOptions pool;
   std::string Validate() const;
 };
 
@@ -126,6 +129,8 @@ struct StepResult {
   cv::Mat mask;                     // the mask used (CV_8U 0/255); not kept in Finish()'s causal
   bool refine_mask_usable = false;  // the refinement used `mask` (given, or a reliable prediction)
   int num_candidates = 0;
+  PoolKind pool = PoolKind::kFull;  // the pool this frame's estimate came from
+  bool pool_fallback = false;       // a reduced pool disagreed with its prediction: rerun in full
   FrameDiagnostics diagnostics;
   RelativeMotionReport motion;
   RefineDiagnostics refine;
@@ -209,6 +214,11 @@ class Tracker {
                         StepResult& result) const;
   // The surface memory of the previous posterior as N_o x C rows (empty when unused).
   Eigen::MatrixXf MemoryRows() const;
+  // FrameEstimator::Estimate on the pool the schedule chooses; a reduced pool whose best row
+  // disagrees with the last output moved by dG is run again in full.
+  FrameEstimate EstimateFrame(const StepFrame& state, const std::vector<Sim3d>& propagated,
+                              StepResult& result) const;
+  void UpdatePoolState(const StepResult& result);
   static StepCandidates CandidatesOf(const FrameEstimate& estimate,
                                      const std::vector<Sim3d>& propagated,
                                      const Sim3d& cam_from_world);
@@ -271,6 +281,7 @@ class Tracker {
   double last_confidence_ = 0;
   std::optional<double> scale_estimate_;
   int low_confidence_frames_ = 0;
+  PoolScheduleState pool_state_;
   // Stored bank for Finish(): T x K rows, no images.
   CandidateBank bank_rows_;
   std::vector<Sim3d> frame_cam_from_world_;
