@@ -18,14 +18,18 @@ PoolScheduleState EasyTrack() {
   s.has_previous = true;
   s.last_visible = true;
   s.frames_since_full = 1;
-  s.last_effective_support = 1.1;
+  s.last_mode_mass = 0.95;
   s.last_confidence = 0.8;
   s.previous_confidence = 0.82;
   return s;
 }
 
-TEST(PoolSchedule, FullPoolEveryFrameByDefault) {
-  EXPECT_EQ(ChoosePool(PoolScheduleOptions{}, EasyTrack(), true), PoolKind::kFull);
+TEST(PoolSchedule, FullPoolEveryFrameWhenEveryIsOne) {
+  PoolScheduleOptions options;
+  options.full_pool_every = 1;
+  EXPECT_FALSE(options.Enabled());
+  EXPECT_EQ(ChoosePool(options, EasyTrack(), true), PoolKind::kFull);
+  EXPECT_TRUE(PoolScheduleOptions{}.Enabled());
 }
 
 TEST(PoolSchedule, ReducedOnlyWhileTheTrackIsEasy) {
@@ -40,8 +44,8 @@ TEST(PoolSchedule, ReducedOnlyWhileTheTrackIsEasy) {
   EXPECT_EQ(with([](PoolScheduleState& s) { s.has_previous = false; }), PoolKind::kFull);
   EXPECT_EQ(with([](PoolScheduleState& s) { s.last_reset = true; }), PoolKind::kFull);
   EXPECT_EQ(with([](PoolScheduleState& s) { s.last_visible = false; }), PoolKind::kFull);
-  EXPECT_EQ(with([](PoolScheduleState& s) { s.last_effective_support = 3.0; }), PoolKind::kFull);
-  EXPECT_EQ(with([](PoolScheduleState& s) { s.last_confidence = 0.4; }), PoolKind::kFull);
+  EXPECT_EQ(with([](PoolScheduleState& s) { s.last_mode_mass = 0.5; }), PoolKind::kFull);
+  EXPECT_EQ(with([](PoolScheduleState& s) { s.last_confidence = 0.2; }), PoolKind::kFull);
   // A drop of confidence by more than 20% (0.8 after 1.0).
   EXPECT_EQ(with([](PoolScheduleState& s) { s.previous_confidence = 1.0 + 1e-9; }),
             PoolKind::kFull);
@@ -72,7 +76,7 @@ TEST(PoolSchedule, DisagreementSendsTheFrameToTheFullPool) {
   close.rotation = So3Exp(Vec3(0.05, 0, 0));
   close.translation += Vec3(0.005, 0, 0);
   EXPECT_TRUE(ReducedPoolAgrees(options, predicted, close, 0.1, 0.9));
-  EXPECT_FALSE(ReducedPoolAgrees(options, predicted, close, 0.1, 0.3));  // low confidence
+  EXPECT_FALSE(ReducedPoolAgrees(options, predicted, close, 0.1, 0.2));  // low confidence
   Sim3d turned = predicted;
   turned.rotation = So3Exp(Vec3(0.3, 0, 0));
   EXPECT_FALSE(ReducedPoolAgrees(options, predicted, turned, 0.1, 0.9));

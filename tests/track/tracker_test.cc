@@ -358,7 +358,7 @@ TEST_P(TrackerTest, ReducedPoolFollowsAnEasyTrackAndFallsBackToTheFullPool) {
     options.frame.top_k = 24;
     options.pool.full_pool_every = full_pool_every;
     options.pool.min_confidence = 0.2;
-    options.pool.max_effective_support = 8.0;  // RGB only keeps H_eff at 3-6 here
+    options.pool.min_mode_mass = 0.5;
     Tracker tracker(options, object_, bank_, extractor_);
     std::vector<StepResult> steps;
     for (int t = 0; t < 14; ++t) {

@@ -89,17 +89,19 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
   cmd->add_option("--tau", options.tracker.filter.default_tau, "Emission temperature tau")
       ->capture_default_str();
   PoolScheduleOptions& pool = options.tracker.pool;
-  cmd->add_option("--full-pool-every", pool.full_pool_every,
-                  "A cost that follows difficulty: while the track is easy a frame runs the reduced "
-                  "pool (H_prop only, refined), the full pool at least every N frames (1 = every "
-                  "frame)")
+  cmd->add_option(
+         "--full-pool-every", pool.full_pool_every,
+         "A cost that follows difficulty: while the track is easy a frame runs the reduced "
+         "pool (H_prop only, refined), the full pool at least every N frames (1 = every "
+         "frame)")
       ->capture_default_str();
-  cmd->add_option("--pool-max-support", pool.max_effective_support,
-                  "Reduced pool only when the last posterior's H_eff is at most this")
+  cmd->add_option("--pool-min-mode-mass", pool.min_mode_mass,
+                  "Reduced pool only when the last posterior has at least this mass on the MAP's "
+                  "mode")
       ->capture_default_str();
   cmd->add_option("--pool-min-confidence", pool.min_confidence,
-                  "Reduced pool only when the last output's confidence is at least this (and the "
-                  "reduced frame's best row too, else it is run again in full)")
+                  "Reduced pool only when the last MAP row's emission confidence is at least this "
+                  "(and the reduced frame's best row's too, else it is run again in full)")
       ->capture_default_str();
   cmd->add_option("--threads", options.threads,
                   "Worker threads: whole tracks in parallel, the rest over each frame's candidates")

@@ -296,6 +296,8 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
           {"residual_3d_rel", d.residual_3d_rel},
           {"effective_support", s.effective_support},
           {"posterior_mass", s.posterior_mass},
+          {"mode_mass", s.mode_mass},
+          {"map_emission_confidence", s.map_emission_confidence},
           {"reset", s.reset},
           {"pool", PoolKindName(s.pool)},
           {"pool_fallback", s.pool_fallback},

@@ -8,7 +8,7 @@ const char* PoolKindName(PoolKind kind) { return kind == PoolKind::kReduced ? "r
 
 std::string PoolScheduleOptions::Validate() const {
   if (full_pool_every < 1) return "full_pool_every must be >= 1";
-  if (!(max_effective_support >= 1)) return "pool max_effective_support must be >= 1";
+  if (!(min_mode_mass >= 0 && min_mode_mass <= 1)) return "pool min_mode_mass must be in [0, 1]";
   if (!(min_confidence >= 0 && min_confidence <= 1)) return "pool min_confidence must be in [0, 1]";
   if (!(max_confidence_drop >= 0 && max_confidence_drop <= 1))
     return "pool max_confidence_drop must be in [0, 1]";
@@ -22,7 +22,7 @@ PoolKind ChoosePool(const PoolScheduleOptions& options, const PoolScheduleState&
   if (!options.Enabled() || !state.has_previous || state.last_reset || !state.last_visible)
     return PoolKind::kFull;
   if (!edge_valid || state.frames_since_full + 1 >= options.full_pool_every) return PoolKind::kFull;
-  if (!(state.last_effective_support <= options.max_effective_support)) return PoolKind::kFull;
+  if (!(state.last_mode_mass >= options.min_mode_mass)) return PoolKind::kFull;
   if (!(state.last_confidence >= options.min_confidence)) return PoolKind::kFull;
   if (state.last_confidence < (1.0 - options.max_confidence_drop) * state.previous_confidence)
     return PoolKind::kFull;

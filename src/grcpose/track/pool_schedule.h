@@ -11,19 +11,23 @@ namespace grcpose {
 //   reduced: H_prop only (the previous posterior's leading candidates moved by dG), matched,
 //            solved and scored like the full pool, then refined: a model-based tracker's frame,
 //            with the posterior and the motion edge still in place.
-// The reduced pool runs only while the track is easy: the posterior is concentrated
-// (H_eff near 1), its MAP candidate's emission confidence is high, confidence did not drop, the
-// motion edge of this frame is valid and the last full pool is at most full_pool_every - 1
-// frames back. A reduced frame whose MAP disagrees with its own prediction (the previous output
-// moved by dG) or whose confidence is low is run again with the full pool.
+// The reduced pool runs only while the track is easy: the posterior is concentrated on one mode
+// (the mass within the NMS radius of the MAP, StepResult::mode_mass; H_eff itself counts the
+// near-duplicates of one pose as separate hypotheses and stays far above 1 on a track that is not
+// ambiguous), its MAP row's emission confidence is high and did not drop, the motion edge of this
+// frame is valid and the last full pool is at most full_pool_every - 1 frames back. A reduced frame
+// whose MAP disagrees with its own prediction (the previous output moved by dG) or whose confidence
+// is low is run again with the full pool.
 enum class PoolKind { kFull, kReduced };
 const char* PoolKindName(PoolKind kind);
 
 struct PoolScheduleOptions {
-  // A full pool at least every this many frames; 1 runs the full pool on every frame.
-  int full_pool_every = 1;
-  double max_effective_support = 1.5;  // H_eff of the last frame's posterior
-  double min_confidence = 0.6;         // the last output's confidence
+  // A full pool at least every this many frames; 1 runs the full pool on every frame. 10: on synth
+  // hard seed 11 (generated mesh + depth, causal) AR 53.0 against 52.9 with the full pool on every
+  // frame, 15% of the frames reduced, 14% less CPU time (bench/accuracy/pool_schedule.sh).
+  int full_pool_every = 10;
+  double min_mode_mass = 0.8;   // the last posterior's mass on the MAP's mode
+  double min_confidence = 0.3;  // the last MAP row's emission confidence
   // Confidence may not drop by more than this fraction between the last two frames.
   double max_confidence_drop = 0.2;
   // Disagreement of a reduced frame: its MAP vs the prediction, rotation (rad) and translation
@@ -40,8 +44,8 @@ struct PoolScheduleState {
   bool last_reset = false;    // the filter was reset on it
   bool last_visible = false;  // the object was visible in it
   int frames_since_full = 0;  // frames since the last full pool (0: the last one was full)
-  double last_effective_support = 0;
-  double last_confidence = 0, previous_confidence = 0;  // the last two outputs' confidences
+  double last_mode_mass = 0;
+  double last_confidence = 0, previous_confidence = 0;  // the last two MAP emission confidences
 };
 
 // The pool of the next frame, given whether its motion edge is valid.

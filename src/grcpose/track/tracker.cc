@@ -479,6 +479,8 @@ void Tracker::ReleaseMap(const FrameEstimate& estimate, const StepCandidates& h_
     if (!result.refine.ran) result.cam_from_obj = h_t.candidates[map].cam_from_obj;
     result.posterior_mass = std::exp(log_q[map]);
     result.effective_support = EffectiveSupport(log_q);
+    result.mode_mass = ModeMass(h_t.candidates, log_q, map);
+    result.map_emission_confidence = h_t.confidences[map];
     // Confidence: the MAP row's absolute agreement, tempered by how concentrated the posterior is.
     result.confidence = h_t.confidences[map] * std::sqrt(result.posterior_mass);
     if (!estimate.visible) result.confidence = std::min(0.05, 0.5 * last_confidence_);
@@ -571,15 +573,30 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
   return estimate;
 }
 
+double Tracker::ModeMass(const std::vector<PoseCandidate>& candidates,
+                         const std::vector<double>& log_q, int map) const {
+  const Sim3d& at = candidates[map].cam_from_obj;
+  const double radius_m = options_.frame.nms_translation_rel * object_.diameter_m * at.scale;
+  double mass = 0;
+  for (size_t h = 0; h < candidates.size(); ++h) {
+    const Sim3d& p = candidates[h].cam_from_obj;
+    if (RotationDistance(p, at) <= options_.frame.nms_rotation_rad &&
+        TranslationDistance(p, at) <= radius_m) {
+      mass += std::exp(log_q[h]);
+    }
+  }
+  return std::min(mass, 1.0);
+}
+
 void Tracker::UpdatePoolState(const StepResult& result) {
   PoolScheduleState& s = pool_state_;
   s.has_previous = true;
   s.last_reset = result.reset;
   s.last_visible = result.visible;
   s.frames_since_full = result.pool == PoolKind::kFull ? 0 : s.frames_since_full + 1;
-  s.last_effective_support = result.effective_support;
+  s.last_mode_mass = result.mode_mass;
   s.previous_confidence = s.last_confidence;
-  s.last_confidence = result.confidence;
+  s.last_confidence = result.map_emission_confidence;
 }
 
 // One causal step, as Algorithm 1 for frame t (line numbers there), with the refinement

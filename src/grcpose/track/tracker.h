@@ -121,8 +121,12 @@ struct StepResult {
   bool visible = false;
   double effective_support = 0;  // H_eff = exp(H(q_t))
   double posterior_mass = 0;     // q_t(MAP)
-  bool reset = false;            // the filter was reset this frame
-  bool skipped = false;          // no observation was read (SkipFrame): transport only
+  // Posterior mass of the MAP's mode: the candidates within the frame estimator's NMS radius of
+  // the MAP (near-duplicates of one pose split q_t(MAP) without making the track ambiguous).
+  double mode_mass = 0;
+  double map_emission_confidence = 0;  // EmissionConfidence of the MAP row alone
+  bool reset = false;                  // the filter was reset this frame
+  bool skipped = false;                // no observation was read (SkipFrame): transport only
   MaskSource mask_source = MaskSource::kGiven;
   bool mask_reliable = true;        // false for a searched or unsupported predicted mask
   double mask_support = 1;          // MaskPrediction::support (1 for given masks)
@@ -219,6 +223,8 @@ class Tracker {
   FrameEstimate EstimateFrame(const StepFrame& state, const std::vector<Sim3d>& propagated,
                               StepResult& result) const;
   void UpdatePoolState(const StepResult& result);
+  double ModeMass(const std::vector<PoseCandidate>& candidates, const std::vector<double>& log_q,
+                  int map) const;
   static StepCandidates CandidatesOf(const FrameEstimate& estimate,
                                      const std::vector<Sim3d>& propagated,
                                      const Sim3d& cam_from_world);
