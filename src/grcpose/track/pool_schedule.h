@@ -24,7 +24,8 @@ const char* PoolKindName(PoolKind kind);
 struct PoolScheduleOptions {
   // A full pool at least every this many frames; 1 runs the full pool on every frame. 10: on synth
   // hard seed 11 (generated mesh + depth, causal) AR 53.0 against 52.9 with the full pool on every
-  // frame, 15% of the frames reduced, 14% less CPU time (bench/accuracy/pool_schedule.sh).
+  // frame, 15% of the frames reduced at about 0.4 of a full frame's time each
+  // (bench/accuracy/pool_schedule.sh).
   int full_pool_every = 10;
   double min_mode_mass = 0.8;   // the last posterior's mass on the MAP's mode
   double min_confidence = 0.3;  // the last MAP row's emission confidence
