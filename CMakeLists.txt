@@ -55,6 +55,14 @@ pkg_check_modules(libdeflate REQUIRED IMPORTED_TARGET libdeflate)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 find_path(QHULL_INCLUDE_DIR libqhull_r/libqhull_r.h REQUIRED)
 find_library(QHULL_R_LIBRARY qhull_r REQUIRED)
+# libtorch (Debian's libtorch-dev, CPU) for the posterior adapter in nn/; without it nn/ builds
+# its stub and `grcpose track --adapt` fails with a clear message (exit 2).
+find_package(Torch QUIET)
+option(GRCPOSE_WITH_TORCH "Build the posterior adapter (nn/) on libtorch" ${Torch_FOUND})
+if(GRCPOSE_WITH_TORCH AND NOT Torch_FOUND)
+  message(FATAL_ERROR "GRCPOSE_WITH_TORCH=ON but find_package(Torch) failed (install libtorch-dev)")
+endif()
+message(STATUS "grcpose: posterior adapter on libtorch: ${GRCPOSE_WITH_TORCH}")
 
 # Each module is one library; dependencies point only downward (docs/ARCHITECTURE.md).
 function(grcpose_module name)

@@ -6,7 +6,7 @@ function(grcpose_bench name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} grcpose_core benchmark::benchmark)
 endfunction()
 
-foreach(module render solvers refine eval track)
+foreach(module render solvers refine eval track nn)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -10,6 +10,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
   clang-16 libfuzzer-16-dev libclang-rt-16-dev
+  libtorch-dev libopenblas-dev
 )
 
 missing=()

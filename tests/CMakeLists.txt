@@ -12,7 +12,7 @@ function(grcpose_test name)
     PROPERTIES ENVIRONMENT "GRCPOSE_SHARED_DATA_DIR=${GRCPOSE_SHARED_DATA_DIR}")
 endfunction()
 
-foreach(module core geometry mesh render io solvers refine features track eval synth app)
+foreach(module core geometry mesh render io solvers refine features track nn eval synth app)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

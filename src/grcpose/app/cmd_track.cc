@@ -1,5 +1,6 @@
 #include <fmt/core.h>
 
+#include "grcpose/app/adapt_runner.h"
 #include "grcpose/app/commands.h"
 #include "grcpose/app/track_runner.h"
 #include "grcpose/core/error.h"
@@ -35,11 +36,22 @@ void AddTrackCommand(CLI::App& app) {
                   "Per-frame .npy descriptor maps {im_id:06d}.npy");
   cmd->add_option("--template-features", options->template_features_dir,
                   ".npy descriptor maps of the template views {view:06d}.npy");
-  cmd->add_option("--mode", *mode, "Output: causal | smooth (forward-backward) | viterbi")
-      ->check(CLI::IsMember({"causal", "smooth", "viterbi"}))
-      ->default_val("causal");
+  CLI::Option* mode_option =
+      cmd->add_option("--mode", *mode,
+                      "Output: causal | smooth (forward-backward) | viterbi | adapt (posterior "
+                      "adapter, fused and refined; the default with --adapt) | adapt_raw")
+          ->check(CLI::IsMember({"causal", "smooth", "viterbi", "adapt", "adapt_raw"}))
+          ->default_val("causal");
+  auto adapter = std::make_shared<AdapterFlags>();
+  cmd->add_flag("--adapt", options->adapt,
+                "Sequence-specific self-supervised adaptation (paper §3.4) after tracking; writes "
+                "<out>_adapt.csv too (needs a libtorch build)");
+  AddAdapterFlags(*cmd, *adapter);
+  cmd->add_option("--bank-out", options->bank_out,
+                  "Write every track's stored candidate bank to this file (for grcpose adapt)");
   cmd->add_flag("--all-modes", options->all_modes,
-                "Also write <out>_causal.csv, <out>_smooth.csv and <out>_viterbi.csv from one run");
+                "Also write <out>_causal.csv, <out>_smooth.csv and <out>_viterbi.csv from one run "
+                "(with --adapt also <out>_adapt_raw.csv)");
   cmd->add_flag("--framewise", options->framewise,
                 "Per-frame estimates only (no temporal inference)");
   cmd->add_option("--object-diameter", options->object_diameter_m,
@@ -143,9 +155,13 @@ void AddTrackCommand(CLI::App& app) {
     job.depth = *depth == "measured" ? DepthKind::kMeasured
                 : *depth == "proxy"  ? DepthKind::kProxy
                                      : DepthKind::kNone;
-    job.mode = *mode == "causal"   ? OutputMode::kCausal
-               : *mode == "smooth" ? OutputMode::kSmooth
-                                   : OutputMode::kViterbi;
+    job.mode = *mode == "causal"    ? OutputMode::kCausal
+               : *mode == "smooth"  ? OutputMode::kSmooth
+               : *mode == "viterbi" ? OutputMode::kViterbi
+               : *mode == "adapt"   ? OutputMode::kAdapt
+                                    : OutputMode::kAdaptRaw;
+    if (job.adapt && mode_option->count() == 0) job.mode = OutputMode::kAdapt;
+    job.adapt_options = ResolveAdapterFlags(*adapter, job.threads);
     // Paper: K = 64 with a generated mesh, 128 with metric CAD.
     job.tracker.frame.top_k = *top_k > 0 ? *top_k : (job.mesh ? 64 : 128);
     job.masks_mode = *masks_mode == "first"   ? MasksMode::kFirst

@@ -10,5 +10,6 @@ void AddSynthCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 void AddTrackCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
+void AddAdaptCommand(CLI::App& app);
 
 }  // namespace grcpose::app

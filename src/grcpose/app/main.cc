@@ -27,6 +27,9 @@ int main(int argc, char** argv) {
 #ifdef GRCPOSE_HAVE_CMD_EVAL
   grcpose::app::AddEvalCommand(app);
 #endif
+#ifdef GRCPOSE_HAVE_CMD_ADAPT
+  grcpose::app::AddAdaptCommand(app);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

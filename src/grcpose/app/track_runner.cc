@@ -13,6 +13,7 @@
 #include <set>
 #include <thread>
 
+#include "grcpose/app/adapt_runner.h"
 #include "grcpose/app/cli_common.h"
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
@@ -365,7 +366,30 @@ struct TrackOutput {
   std::vector<BadFrame> bad_frames;
   double seconds = 0;
   int frames = 0;
+  nlohmann::json adaptation;          // --adapt: AdaptedOutputs::diagnostics
+  std::optional<StoredTrack> stored;  // --bank-out
 };
+
+// --adapt: the adapted modes of one track from its stored bank; returns the adaptation's
+// seconds per frame.
+double AddAdaptedModes(const StoredTrack& stored, const TrackJobOptions& options,
+                       const TrackerOptions& tracker, const std::function<void()>& on_step,
+                       std::map<OutputMode, std::vector<std::pair<Sim3d, double>>>& mode_poses,
+                       std::map<OutputMode, std::vector<char>>& mode_has_pose, TrackOutput& out) {
+  // The parent's filter as this lane derived it (leak, jump), so that the untrained adapter
+  // decodes exactly the parent's posterior; the lane's fusion minimum.
+  AdaptOptions adapt = options.adapt_options;
+  adapt.filter = tracker.filter;
+  adapt.min_support_radius_rad =
+      std::max(adapt.min_support_radius_rad, tracker.refine.min_support_radius_rad);
+  AdaptedOutputs adapted = AdaptTrack(stored, adapt, on_step);
+  mode_poses[OutputMode::kAdapt] = std::move(adapted.released);
+  mode_poses[OutputMode::kAdaptRaw] = std::move(adapted.raw);
+  mode_has_pose[OutputMode::kAdapt] = adapted.has_pose;
+  mode_has_pose[OutputMode::kAdaptRaw] = std::move(adapted.has_pose);
+  out.adaptation = std::move(adapted.diagnostics);
+  return adapted.seconds / std::max<size_t>(1, stored.bank.size());
+}
 
 // Frame k of a track, or nullopt when its inputs cannot be read or are invalid and the policy
 // is to skip (the frame is then recorded in `bad_frames` and reported through `on_bad_frame`).
@@ -471,9 +495,10 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   std::vector<char> skipped(src.im_ids.size(), 0);
   // For refining the offline outputs: each frame's released causal pose, visibility and the mask
   // the tracker refined against (its bounding-box crop).
-  const bool refine_offline = options.refine_offline && !options.framewise &&
-                              (options.all_modes || options.mode != OutputMode::kCausal) &&
-                              tracker_options.refine.map && tracker_options.refine.Enabled();
+  const bool refine_offline =
+      options.refine_offline && !options.framewise &&
+      (options.all_modes || options.mode != OutputMode::kCausal || options.adapt) &&
+      tracker_options.refine.map && tracker_options.refine.Enabled();
   struct KeptMask {
     cv::Rect box;
     cv::Mat crop;
@@ -537,8 +562,9 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   std::map<OutputMode, std::vector<std::pair<Sim3d, double>>> mode_poses;
   std::map<OutputMode, std::vector<char>> mode_has_pose;
   const bool run_offline =
-      !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal);
-  double offline_per_frame = 0;
+      !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal ||
+                             options.adapt || options.bank_out);
+  double offline_per_frame = 0, adapt_per_frame = 0;
   if (run_offline) {
     mode_poses[OutputMode::kCausal] = poses;
     mode_has_pose[OutputMode::kCausal] = has_pose;
@@ -560,6 +586,15 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
         h[k] = 1;
       }
     }
+    if (options.adapt || options.bank_out) {
+      StoredTrack stored =
+          StoreTrack(seq, src.scene_id, src.obj_id, src.im_ids, skipped, model->model_from_obj());
+      if (options.adapt) {
+        adapt_per_frame = AddAdaptedModes(stored, options, tracker_options, on_frame, mode_poses,
+                                          mode_has_pose, out);
+      }
+      if (options.bank_out) out.stored = std::move(stored);
+    }
     // Refinement of the offline outputs against their frames, read again (the tracker keeps no
     // images); a pose equal to the causal one was refined in Step() already.
     if (refine_offline) {
@@ -571,8 +606,11 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
         auto same = [](const Sim3d& a, const Sim3d& b) {
           return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
         };
-        for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
-          if (!options.all_modes && mode != options.mode) continue;
+        for (const OutputMode mode :
+             {OutputMode::kSmooth, OutputMode::kViterbi, OutputMode::kAdapt}) {
+          if (!mode_poses.count(mode) ||
+              (!options.all_modes && mode != options.mode && mode != OutputMode::kAdapt))
+            continue;
           auto& pose = mode_poses[mode][k];
           if (!mode_has_pose[mode][k] || (has_pose[k] && same(pose.first, poses[k].first)))
             continue;
@@ -604,7 +642,9 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   }
   // Seconds of frame k in one output: the causal step, plus its share of the offline decoding.
   auto seconds_of = [&](size_t k, OutputMode mode) {
-    return frame_seconds[k] + (mode == OutputMode::kCausal ? 0.0 : offline_per_frame);
+    const bool adapted = mode == OutputMode::kAdapt || mode == OutputMode::kAdaptRaw;
+    return frame_seconds[k] + (mode == OutputMode::kCausal ? 0.0 : offline_per_frame) +
+           (adapted ? adapt_per_frame : 0.0);
   };
 
   auto make_row = [&](size_t k, const std::pair<Sim3d, double>& pose,
@@ -620,8 +660,9 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     row.time_s = time_s;
     return row;
   };
-  if (options.all_modes) {
+  if (options.all_modes || options.adapt) {
     for (const auto& [mode, mp] : mode_poses) {
+      if (!options.all_modes && mode != OutputMode::kAdapt) continue;
       for (size_t k = 0; k < src.im_ids.size(); ++k) {
         if (!mode_has_pose[mode][k]) continue;
         if (auto row = make_row(k, mp[k], seconds_of(k, mode))) out.mode_rows[mode].push_back(*row);
@@ -649,6 +690,22 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
 TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (const std::string e = options.tracker.Validate(); !e.empty()) throw OptionsError(e);
   if (options.threads < 1) throw OptionsError("--threads must be >= 1");
+  if (options.adapt || options.mode == OutputMode::kAdapt ||
+      options.mode == OutputMode::kAdaptRaw) {
+    if (!options.adapt) throw OptionsError("--mode adapt / adapt_raw needs --adapt");
+    if (options.framewise)
+      throw OptionsError("--adapt needs the temporal tracker (not --framewise)");
+    if (!AdapterAvailable()) {
+      throw OptionsError(
+          "--adapt needs grcpose built with libtorch (GRCPOSE_WITH_TORCH=ON, Debian "
+          "package libtorch-dev); this build has none");
+    }
+    if (const std::string e = options.adapt_options.Validate(); !e.empty()) {
+      throw OptionsError("--adapt: " + e);
+    }
+  }
+  if (options.bank_out && options.framewise)
+    throw OptionsError("--bank-out needs the temporal tracker");
   if (!(options.max_bad_fraction >= 0 && options.max_bad_fraction <= 1)) {
     throw OptionsError("--max-bad-fraction must be in [0, 1]");
   }
@@ -674,8 +731,11 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   }
 
   size_t total_frames = 0;
-  for (const TrackSource& s : sources) total_frames += s.im_ids.size();
-  ProgressBar progress("track", total_frames);
+  for (const TrackSource& s : sources) {
+    total_frames += s.im_ids.size();
+    if (options.adapt) total_frames += PlannedAdaptSteps(options.adapt_options, s.im_ids.size());
+  }
+  ProgressBar progress(options.adapt ? "track+adapt" : "track", total_frames);
   std::mutex progress_mutex;
   std::atomic<size_t> done{0};
   auto on_frame = [&] {
@@ -705,6 +765,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
       std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
   TrackJobOptions job = options;
   job.tracker.frame.num_threads = std::max(1, options.threads / track_threads);
+  job.adapt_options.training.threads = options.threads;  // adaptations run one at a time
 
   std::vector<TrackOutput> outputs(sources.size());
   std::vector<std::exception_ptr> errors(sources.size());
@@ -768,6 +829,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     diagnostics.push_back({{"scene_id", sources[i].scene_id},
                            {"obj_id", sources[i].obj_id},
                            {"frames", outputs[i].diagnostics}});
+    if (options.adapt) diagnostics.back()["adaptation"] = std::move(outputs[i].adaptation);
   }
   // One time per image (BOP convention) and (scene, image, object) order, for each output.
   auto finish_rows = [](std::vector<PoseEstimate> rows) {
@@ -780,10 +842,15 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     return rows;
   };
   summary.rows = finish_rows(std::move(rows));
-  if (options.all_modes && !options.framewise) {
+  if ((options.all_modes || options.adapt) && !options.framewise) {
     for (const auto& [mode, name] :
          {std::pair{OutputMode::kCausal, "causal"}, std::pair{OutputMode::kSmooth, "smooth"},
-          std::pair{OutputMode::kViterbi, "viterbi"}}) {
+          std::pair{OutputMode::kViterbi, "viterbi"}, std::pair{OutputMode::kAdapt, "adapt"},
+          std::pair{OutputMode::kAdaptRaw, "adapt_raw"}}) {
+      const bool adapted = mode == OutputMode::kAdapt || mode == OutputMode::kAdaptRaw;
+      if ((adapted && !options.adapt) || (!options.all_modes && mode != OutputMode::kAdapt)) {
+        continue;
+      }
       std::vector<PoseEstimate> mode_rows;
       for (TrackOutput& o : outputs) {
         mode_rows.insert(mode_rows.end(), o.mode_rows[mode].begin(), o.mode_rows[mode].end());
@@ -792,6 +859,11 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
     }
   }
   WriteResultsCsv(summary.rows, options.out);
+  if (options.bank_out) {
+    std::vector<StoredTrack> stored;
+    for (TrackOutput& o : outputs) stored.push_back(std::move(*o.stored));
+    WriteBankFile(stored, *options.bank_out);
+  }
   if (options.diagnostics_json) WriteFileAtomically(*options.diagnostics_json, diagnostics.dump(1));
   return summary;
 }

@@ -6,11 +6,14 @@
 #include <vector>
 
 #include "grcpose/io/bop.h"
+#include "grcpose/nn/adapter.h"
 #include "grcpose/track/tracker.h"
 
 namespace grcpose::app {
 
-enum class OutputMode { kCausal, kSmooth, kViterbi };
+// kAdapt: the posterior adapter's output after the bounded fusion (eq. A10) and the dense
+// refinement; kAdaptRaw: the adapter's MAP row with its Lie update (no fusion, no refinement).
+enum class OutputMode { kCausal, kSmooth, kViterbi, kAdapt, kAdaptRaw };
 
 // Which frames use a given mask (--masks-mode); the others get masks the tracker predicts.
 enum class MasksMode {
@@ -65,6 +68,12 @@ struct TrackJobOptions {
   // (already refined) one is read again and its pose refined against it (tracker.refine options;
   // the mask the tracker used is kept per frame for this). Off, or refinement off: as decoded.
   bool refine_offline = true;
+  // --adapt: the posterior adapter (nn/) runs on each track's stored bank after Finish()
+  // (adaptations run one at a time, each on `threads` torch threads); needs a torch build.
+  bool adapt = false;
+  AdaptOptions adapt_options;
+  // --bank-out: every track's stored bank in one file (nn/bank_io.h), for grcpose adapt.
+  std::optional<std::filesystem::path> bank_out;
   BadFramePolicy on_bad_frame = BadFramePolicy::kSkip;
   // A track with more than this fraction of bad frames fails (InputError, exit 2).
   double max_bad_fraction = 0.25;

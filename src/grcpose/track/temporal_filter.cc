@@ -33,12 +33,16 @@ double ClampedObservability(double o) { return std::isfinite(o) ? std::clamp(o, 
 void CheckSlice(const FrameSlice& slice) {
   if (slice.emission.size() != slice.world_from_obj.size()) {
     std::ostringstream s;
-    s << "emission has " << slice.emission.size() << " entries for "
-      << slice.world_from_obj.size() << " poses";
+    s << "emission has " << slice.emission.size() << " entries for " << slice.world_from_obj.size()
+      << " poses";
     throw InputError("FrameSlice", s.str());
   }
   if (!(slice.object_diameter_m > 0) || !std::isfinite(slice.object_diameter_m)) {
     throw InputError("FrameSlice", "object_diameter_m must be positive and finite");
+  }
+  if ((!slice.evidence.empty() && slice.evidence.size() != slice.size()) ||
+      (!slice.chart.empty() && slice.chart.size() != slice.size())) {
+    throw InputError("FrameSlice", "evidence and chart must be empty or have one row per pose");
   }
 }
 
@@ -48,7 +52,8 @@ std::vector<double> UnaryTerm(const FrameSlice& slice, const TemporalFilterOptio
   const double tau = EffectiveValue(slice.tau, options.default_tau, options.tau_floor);
   std::vector<double> unary(slice.size(), 0.0);
   if (o == 0.0) return unary;  // invisible: no emission term (avoids 0 x clamp artefacts)
-  for (size_t h = 0; h < slice.size(); ++h) unary[h] = o * SanitizedEmission(slice.emission[h]) / tau;
+  for (size_t h = 0; h < slice.size(); ++h)
+    unary[h] = o * SanitizedEmission(slice.emission[h]) / tau;
   return unary;
 }
 
@@ -97,7 +102,7 @@ double LogSumExp(const double* values, size_t n) {
   for (size_t i = 0; i < n; ++i) {
     if (values[i] > max_value) max_value = values[i];  // NaN never wins
   }
-  if (max_value == kNegInf) return kNegInf;  // empty or all -inf: no NaN from -inf - -inf
+  if (max_value == kNegInf) return kNegInf;     // empty or all -inf: no NaN from -inf - -inf
   if (std::isinf(max_value)) return max_value;  // +inf
   double sum = 0.0;
   for (size_t i = 0; i < n; ++i) {
@@ -145,19 +150,20 @@ std::vector<double> LogSoftmax(std::vector<double> logits) {
 double TransitionCost(const Sim3d& prev_world_from_obj, const Sim3d& cur_world_from_obj,
                       const MotionEdge& edge, double object_diameter_m,
                       const TemporalFilterOptions& options) {
-  const double max_cost = std::numbers::pi * std::numbers::pi +
-                          options.translation_weight * options.translation_cap;
+  const double max_cost =
+      std::numbers::pi * std::numbers::pi + options.translation_weight * options.translation_cap;
   if (!PoseFinite(prev_world_from_obj) || !PoseFinite(cur_world_from_obj) ||
       !edge.rotation.allFinite() || !edge.translation.allFinite()) {
     return max_cost;
   }
   // Sim3d.rotation is the scale-free SO(3) part already (Sim(3) scale removed, eq. A3/A4).
-  const Mat3 delta_rotation = cur_world_from_obj.rotation * prev_world_from_obj.rotation.transpose();
+  const Mat3 delta_rotation =
+      cur_world_from_obj.rotation * prev_world_from_obj.rotation.transpose();
   const Vec3 delta_translation =
       cur_world_from_obj.translation - delta_rotation * prev_world_from_obj.translation;
   const double angle = RotationAngle(edge.rotation.transpose() * delta_rotation);
-  const double normalised_sq =
-      (delta_translation - edge.translation).squaredNorm() / (object_diameter_m * object_diameter_m);
+  const double normalised_sq = (delta_translation - edge.translation).squaredNorm() /
+                               (object_diameter_m * object_diameter_m);
   const double cost =
       angle * angle + options.translation_weight * std::min(normalised_sq, options.translation_cap);
   return std::isfinite(cost) ? cost : max_cost;
@@ -189,11 +195,10 @@ Eigen::MatrixXd TransitionLogKernel(const std::vector<Sim3d>& prev_world_from_ob
     if (std::isfinite(options.leak_nats)) row.pop_back();
     // Jump mixture: with probability jump_probability the successor is any of the K_t
     // candidates (re-acquisition after a wrong or lost chain costs log(eps / K_t) once).
-    const double eps =
-        edge.lifted_from_estimate
-            ? std::min(std::max(0.5, options.jump_probability),
-                       options.lifted_edge_jump_factor * options.jump_probability)
-            : options.jump_probability;
+    const double eps = edge.lifted_from_estimate
+                           ? std::min(std::max(0.5, options.jump_probability),
+                                      options.lifted_edge_jump_factor * options.jump_probability)
+                           : options.jump_probability;
     const double log_stay = eps < 1 ? std::log1p(-eps) : -std::numeric_limits<double>::infinity();
     const double log_jump = eps > 0 ? std::log(eps / kc) : -std::numeric_limits<double>::infinity();
     for (int h = 0; h < kc; ++h) {
@@ -227,9 +232,13 @@ FrameSlice MakeFrameSlice(const std::vector<PoseCandidate>& candidates, const Mo
   FrameSlice slice;
   slice.world_from_obj.reserve(candidates.size());
   slice.emission.reserve(candidates.size());
+  slice.evidence.reserve(candidates.size());
+  slice.chart.reserve(candidates.size());
   for (const PoseCandidate& c : candidates) {
     slice.world_from_obj.push_back(c.world_from_obj);
     slice.emission.push_back(c.emission);
+    slice.evidence.push_back(c.evidence);
+    slice.chart.push_back(c.chart);
   }
   slice.edge_from_prev = edge;
   slice.observability = observability;
@@ -266,9 +275,9 @@ std::vector<double> TemporalFilter::Step(const FrameSlice& slice) {
   }
   std::vector<double> logits = UnaryTerm(slice, options_);
   if (has_previous_) {
-    last_log_kernel_ = TransitionLogKernel(prev_world_from_obj_, slice.world_from_obj,
-                                           slice.edge_from_prev, slice.sigma_r,
-                                           slice.object_diameter_m, options_);
+    last_log_kernel_ =
+        TransitionLogKernel(prev_world_from_obj_, slice.world_from_obj, slice.edge_from_prev,
+                            slice.sigma_r, slice.object_diameter_m, options_);
     const bool valid = slice.edge_from_prev.Valid();
     last_transport_weights_ = TransportWeights(prev_log_q_, last_log_kernel_, valid);
     if (valid) {
@@ -296,8 +305,8 @@ Eigen::MatrixXd TemporalFilter::TransportWeightsTo(const std::vector<Sim3d>& wor
   if (!(object_diameter_m > 0) || !std::isfinite(object_diameter_m)) {
     throw InputError("TransportWeightsTo", "object_diameter_m must be positive and finite");
   }
-  const Eigen::MatrixXd log_kernel = TransitionLogKernel(
-      prev_world_from_obj_, world_from_obj, edge, sigma_r, object_diameter_m, options_);
+  const Eigen::MatrixXd log_kernel = TransitionLogKernel(prev_world_from_obj_, world_from_obj, edge,
+                                                         sigma_r, object_diameter_m, options_);
   return TransportWeights(prev_log_q_, log_kernel, edge.Valid());
 }
 
@@ -341,8 +350,8 @@ std::vector<std::vector<double>> ForwardBackward(const CandidateBank& bank,
       std::vector<double> terms(kn);
       for (size_t i = 0; i < cur.size(); ++i) {
         for (size_t h = 0; h < kn; ++h) {
-          terms[h] = kernels[t + 1](static_cast<int>(i), static_cast<int>(h)) +
-                     unary[t + 1][h] + beta[h];
+          terms[h] =
+              kernels[t + 1](static_cast<int>(i), static_cast<int>(h)) + unary[t + 1][h] + beta[h];
         }
         new_beta[i] = LogSumExp(terms);
       }
@@ -366,7 +375,8 @@ std::vector<int> Viterbi(const CandidateBank& bank, const TemporalFilterOptions&
     if (cur.size() == 0) continue;
     std::vector<double> score = UnaryTerm(cur, options);
     if (t > 0 && bank[t - 1].size() > 0 && cur.edge_from_prev.Valid()) {
-      const Eigen::MatrixXd kernel = options.transport_gain * SliceKernel(bank[t - 1], cur, options);
+      const Eigen::MatrixXd kernel =
+          options.transport_gain * SliceKernel(bank[t - 1], cur, options);
       backpointer[t].assign(cur.size(), 0);
       for (size_t h = 0; h < cur.size(); ++h) {
         double best = kNegInf;

@@ -23,7 +23,7 @@ namespace grcpose {
 // with v_t = 1 iff the motion edge is valid (quality >= 0.1); the first frame (and any frame
 // after an invalid edge) uses only its emission.
 struct TemporalFilterOptions {
-  double transport_gain = 1.0;      // paper App. A (eq. A4): transport gain 1.0
+  double transport_gain = 1.0;       // paper App. A (eq. A4): transport gain 1.0
   double translation_weight = 0.02;  // paper eq. A4: 0.02 x normalised translation cost
   double translation_cap = 9.0;      // paper eq. A4: min(., 9), i.e. 3 diameters
   double tau_floor = 0.05;           // paper App. A: tau_t >= 0.05
@@ -66,7 +66,8 @@ struct TemporalFilterOptions {
 };
 
 // One frame of the candidate bank: the candidates' world-frame poses and emissions plus the
-// motion edge that links this frame to the previous one (ignored for the first frame).
+// motion edge that links this frame to the previous one (ignored for the first frame), and the
+// stored evidence rows a_{t,h} and charts chi_{t,h} that the posterior adapter (nn/) reads.
 // `tau` and `sigma_r` are the per-frame temperature and rotation noise; a non-finite value
 // (the default) means "use the options' default"; finite values are raised to the floors.
 struct FrameSlice {
@@ -79,15 +80,20 @@ struct FrameSlice {
   double tau = kUseDefault;           // tau_t
   double sigma_r = kUseDefault;       // sigma_R,t in radians
   double object_diameter_m = 1.0;     // d_o (same unit as the translations), > 0
+  // Per candidate, parallel to world_from_obj, or empty (not stored): a_{t,h} (eq. A2) and
+  // chi_{t,h} (eq. A1). The filter does not read them.
+  std::vector<EvidenceRow> evidence;
+  std::vector<Vec10> chart;
 
   size_t size() const { return world_from_obj.size(); }
 };
 
-// Builds a slice from pose candidates (their world_from_obj and emission fields).
+// Builds a slice from pose candidates (their world_from_obj, emission, evidence and chart).
 FrameSlice MakeFrameSlice(const std::vector<PoseCandidate>& candidates, const MotionEdge& edge,
                           double observability, double object_diameter_m);
 
-// The stored candidate bank: T frames x K_t candidate rows (poses, emissions, edges); no images.
+// The stored candidate bank: T frames x K_t candidate rows (poses, emissions, evidence rows,
+// charts, edges); no images.
 class CandidateBank {
  public:
   void Add(FrameSlice slice);

@@ -585,6 +585,10 @@ SequenceResult Tracker::Finish() const {
   if (t_count == 0) return out;
   const std::vector<std::vector<double>> marginals = ForwardBackward(bank_rows_, options_.filter);
   const std::vector<int> path = Viterbi(bank_rows_, options_.filter);
+  out.bank = bank_rows_;
+  out.cam_from_world = frame_cam_from_world_;
+  out.smoothed_log_q = marginals;
+  out.row_confidence = frame_confidences_;
   for (size_t t = 0; t < t_count; ++t) {
     const FrameSlice& slice = bank_rows_[t];
     out.has_pose[t] = steps_[t].has_pose;

@@ -142,6 +142,13 @@ struct SequenceResult {
   std::vector<Sim3d> viterbi;  // Viterbi path
   std::vector<double> viterbi_confidence;
   std::vector<char> has_pose;  // per frame, as in causal
+  // What the posterior adapter (nn/) needs after tracking: the stored bank (poses, emissions,
+  // evidence rows, charts, edges), each frame's cam_from_world, the smoothed parent's log
+  // marginals per frame and each row's confidence.
+  CandidateBank bank;
+  std::vector<Sim3d> cam_from_world;
+  std::vector<std::vector<double>> smoothed_log_q;
+  std::vector<std::vector<double>> row_confidence;
 };
 
 class Tracker {

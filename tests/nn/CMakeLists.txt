@@ -1,0 +1,6 @@
+set(_nn_tests nn_testing.cc nn_plain_test.cc)
+if(GRCPOSE_WITH_TORCH)
+  list(APPEND _nn_tests adapter_test.cc)
+endif()
+grcpose_test(test_nn SOURCES ${_nn_tests} DEPS grcpose_nn)
+target_include_directories(test_nn PRIVATE ${PROJECT_SOURCE_DIR}/tests)

@@ -1,0 +1,186 @@
+#include "grcpose/nn/adapter.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <numbers>
+
+#include "grcpose/core/error.h"
+#include "grcpose/geometry/chart.h"
+#include "grcpose/geometry/so3.h"
+#include "grcpose/nn/bank_io.h"
+#include "grcpose/nn/posterior_adapter.h"
+#include "nn/nn_testing.h"
+#include "testing/testing.h"
+
+namespace grcpose {
+namespace {
+
+using testing::Pointers;
+using testing::RotationOfAngle;
+using testing::SyntheticBank;
+using testing::TestSeed;
+
+AdaptOptions TinyOptions(int steps) {
+  AdaptOptions o;
+  o.training.steps = steps;
+  o.training.window_frames = 0;
+  o.training.patience = 0;
+  o.training.threads = 1;
+  return o;
+}
+
+TEST(PosteriorAdapter, HasAboutThePapersParameterCount) {
+  PosteriorAdapter adapter(AdapterTraining{});
+  // Paper: 1.27M. Attention and feed-forward blocks dominate (6 x 198k).
+  EXPECT_GT(adapter.NumParameters(), 1'200'000);
+  EXPECT_LT(adapter.NumParameters(), 1'350'000);
+}
+
+TEST(PosteriorAdapter, ZeroInitialisedHeadsReproduceTheParentRecursion) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  const AdaptOptions options = TinyOptions(0);
+  PosteriorAdapter adapter(options.training);
+  const AdapterOutputs out = adapter.Infer(MakeAdapterProblem(Pointers(bank), {}, options));
+  TemporalFilter filter(options.filter);
+  for (size_t t = 0; t < bank.size(); ++t) {
+    const std::vector<double> parent = filter.Step(bank[t]);
+    ASSERT_EQ(out.log_q[t].size(), parent.size()) << "frame " << t;
+    for (size_t h = 0; h < parent.size(); ++h) {
+      EXPECT_NEAR(out.log_q[t][h], parent[h], 1e-9) << "frame " << t << " row " << h;
+      EXPECT_EQ(out.emission_delta[t][h], 0.0);
+      EXPECT_EQ(out.pose_update[t][h].norm(), 0.0);
+    }
+  }
+}
+
+TEST(PosteriorAdapter, UntrainedDecodingEqualsTheParentExactly) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  const std::vector<std::vector<double>> parent = ForwardBackward(bank);
+  const std::vector<int> parent_path = Viterbi(bank);
+  for (const AdaptDecode decode : {AdaptDecode::kForwardBackward, AdaptDecode::kViterbi}) {
+    AdaptOptions options = TinyOptions(0);
+    options.decode = decode;
+    const AdaptationResult r = AdaptSequence({&bank, parent}, options);
+    ASSERT_EQ(r.frames.size(), bank.size());
+    for (size_t t = 0; t < bank.size(); ++t) {
+      EXPECT_EQ(r.frames[t].log_q, parent[t]) << "frame " << t;  // bit for bit
+      if (bank[t].size() == 0) continue;
+      const int expected = decode == AdaptDecode::kViterbi ? parent_path[t] : MapIndex(parent[t]);
+      EXPECT_EQ(r.frames[t].map_index, expected) << "frame " << t;
+      EXPECT_EQ(r.frames[t].world_from_obj_update.rotation,
+                r.frames[t].world_from_obj_map.rotation);
+    }
+  }
+}
+
+TEST(PosteriorAdapter, LossDecreasesOnASyntheticBank) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(40);
+  options.training.learning_rate = 1e-3;
+  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
+  PosteriorAdapter adapter(options.training);
+  const double before = adapter.Loss(problem);
+  const TrainReport report = adapter.Train(problem);
+  ASSERT_EQ(report.loss_curve.size(), 40u);
+  const double after = adapter.Loss(problem);
+  EXPECT_TRUE(std::isfinite(before));
+  EXPECT_LT(after, before);
+  EXPECT_LE(after, report.loss_curve.front());
+}
+
+TEST(PosteriorAdapter, PoseUpdateNeverExceedsItsClip) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(25);
+  options.training.learning_rate = 3e-2;  // large steps drive the head far beyond the clip
+  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
+  PosteriorAdapter adapter(options.training);
+  adapter.Train(problem);
+  const AdapterOutputs out = adapter.Infer(problem);
+  double largest = 0;
+  for (const auto& frame : out.pose_update) {
+    for (const Vec6& d : frame) {
+      EXPECT_LE(d.head<3>().norm(), kMaxUpdateAngleRad * (1 + 1e-12));
+      EXPECT_LE(d.tail<3>().norm(), kMaxUpdateTranslationM * (1 + 1e-12));
+      largest = std::max(largest, d.head<3>().norm());
+    }
+  }
+  EXPECT_GT(largest, 0.0);  // the head did move
+}
+
+TEST(PosteriorAdapter, TrainingIsBitIdenticalForASeed) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(6);
+  options.training.window_frames = 6;  // windows and the plateau check are seeded too
+  options.training.patience = 3;
+  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
+  PosteriorAdapter a(options.training), b(options.training);
+  const TrainReport ra = a.Train(problem), rb = b.Train(problem);
+  EXPECT_EQ(ra.loss_curve, rb.loss_curve);
+  const AdapterOutputs oa = a.Infer(problem), ob = b.Infer(problem);
+  EXPECT_EQ(oa.log_q, ob.log_q);
+  EXPECT_EQ(oa.emission_delta, ob.emission_delta);
+  EXPECT_EQ(oa.tau, ob.tau);
+}
+
+TEST(PosteriorAdapter, PrefixCausalNeverReadsAFrameAfterTheOneItOutputs) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(2);
+  options.protocol = AdaptProtocol::kPrefixCausal;
+  options.causal_update_every = 4;
+  long max_read = -1;
+  std::vector<size_t> emitted;
+  const AdaptationResult r = AdaptPrefixCausal(
+      [&](size_t t) -> const FrameSlice* {
+        max_read = std::max(max_read, static_cast<long>(t));
+        return t < bank.size() ? &bank[t] : nullptr;
+      },
+      [&](size_t t, const AdaptedFrame&) {
+        EXPECT_LE(max_read, static_cast<long>(t)) << "frame " << max_read << " read before " << t;
+        emitted.push_back(t);
+      },
+      options);
+  ASSERT_EQ(emitted.size(), bank.size());
+  for (size_t t = 0; t < emitted.size(); ++t) EXPECT_EQ(emitted[t], t);
+  EXPECT_EQ(r.trainings, static_cast<int>(bank.size()) / 4);
+}
+
+TEST(PosteriorAdapter, UntrainedPrefixCausalEqualsTheCausalParent) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(0);
+  options.protocol = AdaptProtocol::kPrefixCausal;
+  const AdaptationResult r = AdaptSequence({&bank, ForwardBackward(bank)}, options);
+  TemporalFilter filter(options.filter);
+  for (size_t t = 0; t < bank.size(); ++t) EXPECT_EQ(r.frames[t].log_q, filter.Step(bank[t]));
+}
+
+TEST(PosteriorAdapter, CrossFitDecodesEveryFrame) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(2);
+  options.protocol = AdaptProtocol::kCrossFit;
+  const AdaptationResult r = AdaptSequence({&bank, ForwardBackward(bank)}, options);
+  EXPECT_EQ(r.trainings, 2);
+  EXPECT_EQ(r.loss_curve.size(), 4u);
+  for (size_t t = 0; t < bank.size(); ++t) EXPECT_EQ(r.frames[t].has_pose, bank[t].size() > 0);
+}
+
+TEST(PosteriorAdapter, WeightsSurviveATorchScriptRoundTrip) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(3);
+  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
+  PosteriorAdapter trained(options.training);
+  trained.Train(problem);
+  const std::filesystem::path path = testing::TempDir() / "adapter.pt";
+  trained.Save(path);
+  AdapterTraining other = options.training;
+  other.seed = 7;
+  PosteriorAdapter loaded(other);
+  loaded.Load(path);
+  EXPECT_EQ(loaded.Infer(problem).log_q, trained.Infer(problem).log_q);
+  std::ofstream(testing::TempDir() / "bad.pt") << "not a model";
+  EXPECT_THROW(loaded.Load(testing::TempDir() / "bad.pt"), InputError);
+}
+
+}  // namespace
+}  // namespace grcpose

@@ -1,0 +1,86 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "grcpose/core/error.h"
+#include "grcpose/geometry/so3.h"
+#include "grcpose/nn/adapter.h"
+#include "grcpose/nn/bank_io.h"
+#include "nn/nn_testing.h"
+#include "testing/testing.h"
+
+// The parts of nn/ that need no torch (built with and without GRCPOSE_WITH_TORCH).
+namespace grcpose {
+namespace {
+
+using testing::RotationOfAngle;
+using testing::SyntheticBank;
+using testing::TestSeed;
+
+TEST(AdapterFusion, ReturnsTheParentWhenSupportIsInsufficient) {
+  Rng rng(TestSeed());
+  AdaptedFrame f;
+  f.has_pose = true;
+  f.parent_supported = true;
+  f.world_from_obj_parent.translation = Vec3(0.1, 0.0, 0.5);
+  f.world_from_obj_update = f.world_from_obj_parent;
+  f.world_from_obj_update.rotation = RotationOfAngle(rng, 0.05);
+  f.world_from_obj_update.translation += Vec3(0.01, 0, 0);
+  f.fusion_confidence = 1.0;
+  f.support_radius_rad = 0.02;
+  AdaptOptions options;
+  options.min_support_radius_rad = 0.03;  // eta_t below the lane minimum
+  const Sim3d cam_from_world = testing::RandomSim3(rng);
+  const Sim3d parent = cam_from_world * f.world_from_obj_parent;
+  auto same = [](const Sim3d& a, const Sim3d& b) {
+    return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
+  };
+  EXPECT_TRUE(same(FuseAdaptedPose(f, cam_from_world, options), parent));
+  options.min_support_radius_rad = 0.0;
+  f.parent_supported = false;  // parent outside the retained support
+  EXPECT_TRUE(same(FuseAdaptedPose(f, cam_from_world, options), parent));
+  f.parent_supported = true;  // now supported: rotation moves (<= eta), translation stays
+  const Sim3d fused = FuseAdaptedPose(f, cam_from_world, options);
+  EXPECT_GT(GeodesicDistanceSo3(fused.rotation, parent.rotation), 0.01);
+  EXPECT_LE(GeodesicDistanceSo3(fused.rotation, parent.rotation), 0.02 + 1e-9);
+  EXPECT_EQ(fused.translation, parent.translation);
+}
+
+TEST(BankFile, RoundTripsAndRejectsDamage) {
+  StoredTrack track;
+  track.scene_id = 3;
+  track.obj_id = 1;
+  track.bank = SyntheticBank(TestSeed(), 4, 3);
+  for (size_t t = 0; t < track.bank.size(); ++t) {
+    track.im_ids.push_back(static_cast<int>(t));
+    track.has_pose.push_back(1);
+    track.cam_from_world.push_back(Sim3d::Identity());
+    track.row_confidence.emplace_back(track.bank[t].size(), 0.5);
+  }
+  track.smoothed_log_q = ForwardBackward(track.bank);
+  const std::filesystem::path path = testing::TempDir() / "bank.bin";
+  WriteBankFile({track}, path);
+  const std::vector<StoredTrack> read = ReadBankFile(path);
+  ASSERT_EQ(read.size(), 1u);
+  EXPECT_EQ(read[0].smoothed_log_q, track.smoothed_log_q);
+  EXPECT_EQ(read[0].bank[1].emission, track.bank[1].emission);
+  EXPECT_EQ(read[0].bank[1].evidence, track.bank[1].evidence);
+  EXPECT_EQ(read[0].bank[1].world_from_obj[0].rotation, track.bank[1].world_from_obj[0].rotation);
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 9);
+  EXPECT_THROW(ReadBankFile(path), InputError);
+  EXPECT_THROW(ReadBankFile(testing::TempDir() / "missing.bin"), InputError);
+}
+
+TEST(Adapter, WithoutTorchAdaptIsAClearOptionsError) {
+  if (AdapterAvailable()) GTEST_SKIP() << "built with libtorch";
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  try {
+    AdaptSequence({&bank, ForwardBackward(bank)}, AdaptOptions{});
+    FAIL() << "no error";
+  } catch (const OptionsError& e) {
+    EXPECT_NE(std::string(e.what()).find("libtorch"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace grcpose
