@@ -10,5 +10,4 @@ grcpose_module(nn
   DEPS grcpose_track_temporal grcpose_refine grcpose_geometry grcpose_core)
 if(GRCPOSE_WITH_TORCH)
   target_link_libraries(grcpose_nn PRIVATE ${TORCH_LIBRARIES})
-  target_compile_definitions(grcpose_nn PUBLIC GRCPOSE_WITH_TORCH=1)
 endif()
