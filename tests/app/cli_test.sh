@@ -98,6 +98,25 @@ diff <(cut -d, -f1-6 "$W/c1.csv") <(cut -d, -f1-6 "$W/c2.csv") > /dev/null \
 diff <(cut -d, -f1-6 "$W/c1.csv") <(cut -d, -f1-6 "$W/r.csv") > /dev/null \
   || fail "poses with --model-cache differ from those without"
 
+# --adapt (posterior adapter, nn/): with libtorch it writes the adapted mode, the loss curve and a
+# bank that grcpose adapt reads; without libtorch it is a clear error (exit 2).
+if "$G" adapt --help > /dev/null 2>&1 && "$G" track --dataset "$D" --scene 0 --model-cache "$W/models" \
+    --out "$W/a.csv" --adapt --adapt-steps 2 --all-modes --bank-out "$W/bank.bin" \
+    --diagnostics "$W/a.json" > /dev/null 2> "$W/a.err"; then
+  for f in a.csv a_adapt.csv a_adapt_raw.csv a_smooth.csv bank.bin; do
+    [ -s "$W/$f" ] || fail "track --adapt did not write $f"
+  done
+  grep -q '"loss_curve"' "$W/a.json" || fail "no loss curve in the diagnostics of --adapt"
+  "$G" adapt --bank "$W/bank.bin" --out "$W/b.csv" --adapt-steps 1 > /dev/null 2>&1 \
+    || fail "grcpose adapt on the stored bank failed"
+  [ -s "$W/b_parent.csv" ] && [ -s "$W/b_raw.csv" ] || fail "grcpose adapt wrote no parent / raw"
+  head -c 100 "$W/bank.bin" > "$W/short.bin"
+  expect_error "short.bin" "$W/s.csv" -- adapt --bank "$W/short.bin" --out "$W/s.csv"
+else
+  grep -q "libtorch" "$W/a.err" || fail "track --adapt failed: $(cat "$W/a.err")"
+  expect_error "libtorch" "$W/a.csv" -- track --dataset "$D" --scene 0 --adapt --out "$W/a.csv"
+fi
+
 # Bad inputs.
 expect_error "not_there" "$W/x.csv" -- track --dataset "$W/not_there" --scene 0 --out "$W/x.csv"
 expect_error "not_there.ply" "$W/x.csv" -- track --dataset "$D" --scene 0 --mesh "$W/not_there.ply" --out "$W/x.csv"
