@@ -1,5 +1,6 @@
 #include <fmt/core.h>
 
+#include "grcpose/app/adapt_runner.h"
 #include "grcpose/app/commands.h"
 #include "grcpose/app/track_runner.h"
 #include "grcpose/core/error.h"
@@ -16,6 +17,8 @@ struct TrackChoices {
   std::string refine_output;
   std::string masks_mode = "auto";
   std::string on_bad_frame = "skip";
+  CLI::Option* mode_option = nullptr;  // --mode given explicitly (else --adapt picks adapt)
+  AdapterFlags adapter;
 };
 
 // Dataset, scene, object, mesh, depth, mask and feature inputs.
@@ -47,11 +50,21 @@ void AddInputOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choi
 
 // Output mode and files (and the RGB-only scale prior).
 void AddOutputOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
-  cmd->add_option("--mode", choices.mode, "Output: causal | smooth (forward-backward) | viterbi")
-      ->check(CLI::IsMember({"causal", "smooth", "viterbi"}))
-      ->default_val("causal");
+  choices.mode_option =
+      cmd->add_option("--mode", choices.mode,
+                      "Output: causal | smooth (forward-backward) | viterbi | adapt (posterior "
+                      "adapter, fused and refined; the default with --adapt) | adapt_raw")
+          ->check(CLI::IsMember({"causal", "smooth", "viterbi", "adapt", "adapt_raw"}))
+          ->default_val("causal");
+  cmd->add_flag("--adapt", options.adapt,
+                "Sequence-specific self-supervised adaptation (paper §3.4) after tracking; writes "
+                "<out>_adapt.csv too (needs a libtorch build)");
+  AddAdapterFlags(*cmd, choices.adapter);
+  cmd->add_option("--bank-out", options.bank_out,
+                  "Write every track's stored candidate bank to this file (for grcpose adapt)");
   cmd->add_flag("--all-modes", options.all_modes,
-                "Also write <out>_causal.csv, <out>_smooth.csv and <out>_viterbi.csv from one run");
+                "Also write <out>_causal.csv, <out>_smooth.csv and <out>_viterbi.csv from one run "
+                "(with --adapt also <out>_adapt_raw.csv)");
   cmd->add_flag("--framewise", options.framewise,
                 "Per-frame estimates only (no temporal inference)");
   cmd->add_option("--object-diameter", options.object_diameter_m,
@@ -182,9 +195,13 @@ TrackJobOptions ResolveChoices(const TrackJobOptions& options, const TrackChoice
   job.depth = choices.depth == "measured" ? DepthKind::kMeasured
               : choices.depth == "proxy"  ? DepthKind::kProxy
                                           : DepthKind::kNone;
-  job.mode = choices.mode == "causal"   ? OutputMode::kCausal
-             : choices.mode == "smooth" ? OutputMode::kSmooth
-                                        : OutputMode::kViterbi;
+  job.mode = choices.mode == "causal"    ? OutputMode::kCausal
+             : choices.mode == "smooth"  ? OutputMode::kSmooth
+             : choices.mode == "viterbi" ? OutputMode::kViterbi
+             : choices.mode == "adapt"   ? OutputMode::kAdapt
+                                         : OutputMode::kAdaptRaw;
+  if (job.adapt && choices.mode_option->count() == 0) job.mode = OutputMode::kAdapt;
+  job.adapt_options = ResolveAdapterFlags(choices.adapter, job.threads);
   // Paper: K = 64 with a generated mesh, 128 with metric CAD.
   job.tracker.frame.top_k = choices.top_k > 0 ? choices.top_k : (job.mesh ? 64 : 128);
   job.masks_mode = choices.masks_mode == "first"   ? MasksMode::kFirst

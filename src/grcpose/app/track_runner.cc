@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 
+#include "grcpose/app/adapt_runner.h"
 #include "grcpose/app/cli_common.h"
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/error.h"
@@ -375,7 +376,30 @@ struct TrackOutput {
   std::vector<BadFrame> bad_frames;
   double seconds = 0;
   int frames = 0;
+  nlohmann::json adaptation;          // --adapt: AdaptedOutputs::diagnostics
+  std::optional<StoredTrack> stored;  // --bank-out
 };
+
+// --adapt: the adapted modes of one track from its stored bank; returns the adaptation's
+// seconds per frame.
+double AddAdaptedModes(const StoredTrack& stored, const TrackJobOptions& options,
+                       const TrackerOptions& tracker, const std::function<void()>& on_step,
+                       std::map<OutputMode, std::vector<std::pair<Sim3d, double>>>& mode_poses,
+                       std::map<OutputMode, std::vector<char>>& mode_has_pose, TrackOutput& out) {
+  // The parent's filter as this lane derived it (leak, jump), so that the untrained adapter
+  // decodes exactly the parent's posterior; the lane's fusion minimum.
+  AdaptOptions adapt = options.adapt_options;
+  adapt.filter = tracker.filter;
+  adapt.min_support_radius_rad =
+      std::max(adapt.min_support_radius_rad, tracker.refine.min_support_radius_rad);
+  AdaptedOutputs adapted = AdaptTrack(stored, adapt, on_step);
+  mode_poses[OutputMode::kAdapt] = std::move(adapted.released);
+  mode_poses[OutputMode::kAdaptRaw] = std::move(adapted.raw);
+  mode_has_pose[OutputMode::kAdapt] = adapted.has_pose;
+  mode_has_pose[OutputMode::kAdaptRaw] = std::move(adapted.has_pose);
+  out.adaptation = std::move(adapted.diagnostics);
+  return adapted.seconds / std::max<size_t>(1, stored.bank.size());
+}
 
 // Frame k of a track, or nullopt when its inputs cannot be read or are invalid and the policy
 // is to skip (the frame is then recorded in `bad_frames` and reported through `on_bad_frame`).
@@ -583,9 +607,11 @@ void StepCausal(const TrackSource& src, size_t k, const FrameInput& frame, Track
 // The smoothed and Viterbi poses of every frame (beside the causal ones) and the offline
 // decoding's seconds per frame.
 struct OfflineDecoding {
+  SequenceResult seq;  // Tracker::Finish()
   std::map<OutputMode, std::vector<PoseAndScore>> mode_poses;
   std::map<OutputMode, std::vector<char>> mode_has_pose;
   double seconds_per_frame = 0;
+  double adapt_seconds_per_frame = 0;  // --adapt, added to the adapted modes only
 };
 
 OfflineDecoding DecodeOffline(const TrackSource& src, const Tracker& tracker,
@@ -594,7 +620,8 @@ OfflineDecoding DecodeOffline(const TrackSource& src, const Tracker& tracker,
   out.mode_poses[OutputMode::kCausal] = frames.poses;
   out.mode_has_pose[OutputMode::kCausal] = frames.has_pose;
   const auto t0 = std::chrono::steady_clock::now();
-  const SequenceResult seq = tracker.Finish();
+  out.seq = tracker.Finish();
+  const SequenceResult& seq = out.seq;
   out.seconds_per_frame =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
       std::max<size_t>(1, src.im_ids.size());
@@ -614,6 +641,20 @@ OfflineDecoding DecodeOffline(const TrackSource& src, const Tracker& tracker,
   return out;
 }
 
+// --adapt / --bank-out: the track's stored bank, adapted (the adapt and adapt_raw modes) and kept
+// for the bank file.
+void AdaptOffline(const TrackJobOptions& options, const TrackSource& src, const ObjectModel& model,
+                  const TrackerOptions& tracker_options, const std::function<void()>& on_step,
+                  const TrackedFrames& frames, OfflineDecoding& decoded, TrackOutput& out) {
+  StoredTrack stored = StoreTrack(decoded.seq, src.scene_id, src.obj_id, src.im_ids, frames.skipped,
+                                  model.model_from_obj());
+  if (options.adapt) {
+    decoded.adapt_seconds_per_frame = AddAdaptedModes(
+        stored, options, tracker_options, on_step, decoded.mode_poses, decoded.mode_has_pose, out);
+  }
+  if (options.bank_out) out.stored = std::move(stored);
+}
+
 bool SamePose(const Sim3d& a, const Sim3d& b) {
   return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
 }
@@ -627,8 +668,10 @@ void RefineOffline(const TrackJobOptions& options, const TrackSource& src, const
     if (frames.skipped[k] || !frames.visible[k]) continue;
     std::optional<FrameInput> frame;
     std::optional<std::pair<Sim3d, Sim3d>> done;  // (decoded, refined) of this frame
-    for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi}) {
-      if (!options.all_modes && mode != options.mode) continue;
+    for (const OutputMode mode : {OutputMode::kSmooth, OutputMode::kViterbi, OutputMode::kAdapt}) {
+      if (!decoded.mode_poses.count(mode) ||
+          (!options.all_modes && mode != options.mode && mode != OutputMode::kAdapt))
+        continue;
       auto& pose = decoded.mode_poses[mode][k];
       if (!decoded.mode_has_pose[mode][k] ||
           (frames.has_pose[k] && SamePose(pose.first, frames.poses[k].first)))
@@ -685,7 +728,9 @@ void CollectRows(const TrackJobOptions& options, const TrackSource& src, const O
       decoded.mode_has_pose.empty() ? frames.has_pose : decoded.mode_has_pose.at(options.mode);
   // Seconds of frame k in one output: the causal step, plus its share of the offline decoding.
   auto seconds_of = [&](size_t k, OutputMode mode) {
-    return frames.seconds[k] + (mode == OutputMode::kCausal ? 0.0 : decoded.seconds_per_frame);
+    const bool adapted = mode == OutputMode::kAdapt || mode == OutputMode::kAdaptRaw;
+    return frames.seconds[k] + (mode == OutputMode::kCausal ? 0.0 : decoded.seconds_per_frame) +
+           (adapted ? decoded.adapt_seconds_per_frame : 0.0);
   };
   // Proxy depth: the depth's units per metre of each frame, per mode (1 otherwise).
   std::map<OutputMode, std::vector<double>> depth_units_per_metre;
@@ -695,8 +740,9 @@ void CollectRows(const TrackJobOptions& options, const TrackSource& src, const O
     depth_units_per_metre[mode] = DepthUnitsPerMetre(
         options, src, model, mp, decoded.mode_has_pose.at(mode), mode == OutputMode::kCausal);
   }
-  if (options.all_modes) {
+  if (options.all_modes || options.adapt) {
     for (const auto& [mode, mp] : decoded.mode_poses) {
+      if (!options.all_modes && mode != OutputMode::kAdapt) continue;
       for (size_t k = 0; k < src.im_ids.size(); ++k) {
         if (!decoded.mode_has_pose.at(mode)[k]) continue;
         if (auto row = ResultRow(model, src, k, mp[k], seconds_of(k, mode),
@@ -734,9 +780,12 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
 
   TrackOutput out;
   const bool run_offline =
-      !options.framewise && (options.all_modes || options.mode != OutputMode::kCausal);
-  const bool refine_offline = options.refine_offline && run_offline && tracker_options.refine.map &&
-                              tracker_options.refine.Enabled();
+      !options.framewise && (options.all_modes || options.adapt || options.bank_out ||
+                             options.mode != OutputMode::kCausal);
+  const bool refine_offline =
+      options.refine_offline && !options.framewise &&
+      (options.all_modes || options.mode != OutputMode::kCausal || options.adapt) &&
+      tracker_options.refine.map && tracker_options.refine.Enabled();
   TrackedFrames frames(src.im_ids.size(), refine_offline);
   for (size_t k = 0; k < src.im_ids.size(); ++k) {
     std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
@@ -759,6 +808,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   OfflineDecoding decoded;
   if (run_offline) {
     decoded = DecodeOffline(src, tracker, frames);
+    if (options.adapt || options.bank_out)
+      AdaptOffline(options, src, *model, tracker_options, on_frame, frames, decoded, out);
     if (refine_offline) RefineOffline(options, src, tracker, frames, decoded);
   }
   CollectRows(options, src, *model, frames, decoded, out);
@@ -767,10 +818,31 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   return out;
 }
 
+// --adapt, --mode adapt / adapt_raw and --bank-out need the temporal tracker (and torch).
+void CheckAdaptOptions(const TrackJobOptions& options) {
+  if (options.adapt || options.mode == OutputMode::kAdapt ||
+      options.mode == OutputMode::kAdaptRaw) {
+    if (!options.adapt) throw OptionsError("--mode adapt / adapt_raw needs --adapt");
+    if (options.framewise)
+      throw OptionsError("--adapt needs the temporal tracker (not --framewise)");
+    if (!AdapterAvailable()) {
+      throw OptionsError(
+          "--adapt needs grcpose built with libtorch (GRCPOSE_WITH_TORCH=ON, Debian "
+          "package libtorch-dev); this build has none");
+    }
+    if (const std::string e = options.adapt_options.Validate(); !e.empty()) {
+      throw OptionsError("--adapt: " + e);
+    }
+  }
+  if (options.bank_out && options.framewise)
+    throw OptionsError("--bank-out needs the temporal tracker");
+}
+
 // Rejects bad job options and output paths before any work.
 void CheckJobOptions(const TrackJobOptions& options) {
   if (const std::string e = options.tracker.Validate(); !e.empty()) throw OptionsError(e);
   if (options.threads < 1) throw OptionsError("--threads must be >= 1");
+  CheckAdaptOptions(options);
   if (!(options.max_bad_fraction >= 0 && options.max_bad_fraction <= 1)) {
     throw OptionsError("--max-bad-fraction must be in [0, 1]");
   }
@@ -841,12 +913,18 @@ TrackJobSummary WriteResults(const TrackJobOptions& options,
     diagnostics.push_back({{"scene_id", sources[i].scene_id},
                            {"obj_id", sources[i].obj_id},
                            {"frames", outputs[i].diagnostics}});
+    if (options.adapt) diagnostics.back()["adaptation"] = std::move(outputs[i].adaptation);
   }
   summary.rows = FinishRows(std::move(rows));
-  if (options.all_modes && !options.framewise) {
+  if ((options.all_modes || options.adapt) && !options.framewise) {
     for (const auto& [mode, name] :
          {std::pair{OutputMode::kCausal, "causal"}, std::pair{OutputMode::kSmooth, "smooth"},
-          std::pair{OutputMode::kViterbi, "viterbi"}}) {
+          std::pair{OutputMode::kViterbi, "viterbi"}, std::pair{OutputMode::kAdapt, "adapt"},
+          std::pair{OutputMode::kAdaptRaw, "adapt_raw"}}) {
+      const bool adapted = mode == OutputMode::kAdapt || mode == OutputMode::kAdaptRaw;
+      if ((adapted && !options.adapt) || (!options.all_modes && mode != OutputMode::kAdapt)) {
+        continue;
+      }
       std::vector<PoseEstimate> mode_rows;
       for (TrackOutput& o : outputs) {
         mode_rows.insert(mode_rows.end(), o.mode_rows[mode].begin(), o.mode_rows[mode].end());
@@ -855,6 +933,11 @@ TrackJobSummary WriteResults(const TrackJobOptions& options,
     }
   }
   WriteResultsCsv(summary.rows, options.out);
+  if (options.bank_out) {
+    std::vector<StoredTrack> stored;
+    for (TrackOutput& o : outputs) stored.push_back(std::move(*o.stored));
+    WriteBankFile(stored, *options.bank_out);
+  }
   if (options.diagnostics_json) WriteFileAtomically(*options.diagnostics_json, diagnostics.dump(1));
   return summary;
 }
@@ -871,8 +954,11 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   }
 
   size_t total_frames = 0;
-  for (const TrackSource& s : sources) total_frames += s.im_ids.size();
-  ProgressBar progress("track", total_frames);
+  for (const TrackSource& s : sources) {
+    total_frames += s.im_ids.size();
+    if (options.adapt) total_frames += PlannedAdaptSteps(options.adapt_options, s.im_ids.size());
+  }
+  ProgressBar progress(options.adapt ? "track+adapt" : "track", total_frames);
   std::mutex progress_mutex;
   std::atomic<size_t> done{0};
   auto on_frame = [&] {
@@ -905,6 +991,7 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
       std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
   TrackJobOptions job = options;
   job.tracker.frame.num_threads = std::max(1, options.threads / track_threads);
+  job.adapt_options.training.threads = options.threads;  // adaptations run one at a time
 
   std::vector<TrackOutput> outputs(sources.size());
   // Every track runs; the first failed one (in source order) is reported.
