@@ -25,6 +25,19 @@ for entry in json.load(open(sys.argv[1])):
 ' "$database" "$source_dir/src/grcpose" | sort -u)
 mapfile -t present < <(find "$(realpath "$source_dir/src/grcpose")" -name '*.cc' | sort)
 missing=$(comm -13 <(printf '%s\n' "${listed[@]}") <(printf '%s\n' "${present[@]}"))
+# A build alternative X_stub.cc (compiled instead of X.cc when an optional library is missing,
+# e.g. nn/posterior_adapter_stub.cc without libtorch) is exempt while X.cc is in the database.
+exempt=()
+for f in $missing; do
+  real=${f%_stub.cc}.cc
+  if [ "$real" != "$f" ] && printf '%s\n' "${listed[@]}" | grep -qxF "$real"; then
+    exempt+=("$f")
+  fi
+done
+for f in "${exempt[@]}"; do missing=$(printf '%s\n' "$missing" | grep -vxF "$f" || true); done
+if [ ${#exempt[@]} -gt 0 ]; then
+  mapfile -t present < <(printf '%s\n' "${present[@]}" | grep -vxF -f <(printf '%s\n' "${exempt[@]}"))
+fi
 if [ -n "$missing" ]; then
   echo "not in $database (not built, so not checked):" >&2
   echo "$missing" >&2
@@ -51,10 +64,14 @@ printf '%s\n' "${todo[@]}" | xargs -P "$jobs" -I{} bash -c '
     rm -f "$log"
   fi' || true
 failed=0
+source_root=$(realpath "$source_dir")
 for f in "${todo[@]}"; do
   log="$out/$(echo "$f" | tr / _).log"
-  if [ -f "$log" ]; then
-    grep -E "warning:|error:" "$log" >&2 || cat "$log" >&2
+  # clang cannot parse every system header (libtorch 1.13's with libstdc++ 12 gives errors in
+  # /usr/include); the check still runs on the file's own functions, so only a function-size
+  # finding or an error inside the source tree fails the file.
+  if [ -f "$log" ] && grep -E "readability-function-size|^$source_root/.*error:" "$log" >/dev/null; then
+    grep -E "readability-function-size|^$source_root/.*error:" "$log" >&2
     failed=1
   else
     key_of "$f" >>"$cache"
