@@ -8,29 +8,16 @@
 #include "grcpose/core/atomic_file.h"
 #include "grcpose/core/binary_io.h"
 #include "grcpose/core/error.h"
+#include "grcpose/geometry/sim3.h"
 
 namespace grcpose {
 namespace {
 
 constexpr std::string_view kBankMagic = "grcpose candidate bank v1\n";
 
-void WritePose(BinaryWriter& out, const Sim3d& pose) {
-  out.Matrix(pose.rotation);
-  out.Matrix(pose.translation);
-  out.Pod(pose.scale);
-}
-
-Sim3d ReadPose(BinaryReader& in) {
-  Sim3d pose;
-  in.Matrix(pose.rotation);
-  in.Matrix(pose.translation);
-  pose.scale = in.Pod<double>();
-  return pose;
-}
-
 void WriteSlice(BinaryWriter& out, const FrameSlice& s) {
   out.Pod<uint64_t>(s.size());
-  for (const Sim3d& pose : s.world_from_obj) WritePose(out, pose);
+  for (const Sim3d& pose : s.world_from_obj) WriteSim3(out, pose);
   out.PodVector(s.emission);
   out.PodVector(s.evidence);
   out.EigenVectors(s.chart);
@@ -48,7 +35,7 @@ FrameSlice ReadSlice(BinaryReader& in) {
   FrameSlice s;
   const uint64_t k = in.Pod<uint64_t>();
   if (k > 1u << 20) in.Fail("corrupt (candidate count)");
-  for (uint64_t h = 0; h < k; ++h) s.world_from_obj.push_back(ReadPose(in));
+  for (uint64_t h = 0; h < k; ++h) s.world_from_obj.push_back(ReadSim3(in));
   s.emission = in.PodVector<double>();
   s.evidence = in.PodVector<EvidenceRow>();
   s.chart = in.EigenVectors<Vec10>();
@@ -91,10 +78,10 @@ StoredTrack ReadTrack(BinaryReader& in, const std::filesystem::path& path) {
       throw InputError(path, "frame " + std::to_string(f) + ": " + e.reason());
     }
   }
-  for (size_t f = 0; f < n; ++f) t.cam_from_world.push_back(ReadPose(in));
+  for (size_t f = 0; f < n; ++f) t.cam_from_world.push_back(ReadSim3(in));
   t.smoothed_log_q = ReadRows(in, n);
   t.row_confidence = ReadRows(in, n);
-  t.model_from_obj = ReadPose(in);
+  t.model_from_obj = ReadSim3(in);
   for (size_t f = 0; f < n; ++f) {
     const size_t k = t.bank[f].size();
     if (t.smoothed_log_q[f].size() != k || t.row_confidence[f].size() != k) {
@@ -117,10 +104,10 @@ void WriteBankFile(const std::vector<StoredTrack>& tracks, const std::filesystem
     out.PodVector(t.im_ids);
     out.PodVector(t.has_pose);
     for (const FrameSlice& s : t.bank.frames()) WriteSlice(out, s);
-    for (const Sim3d& p : t.cam_from_world) WritePose(out, p);
+    for (const Sim3d& p : t.cam_from_world) WriteSim3(out, p);
     WriteRows(out, t.smoothed_log_q);
     WriteRows(out, t.row_confidence);
-    WritePose(out, t.model_from_obj);
+    WriteSim3(out, t.model_from_obj);
   }
   WriteFileAtomically(path, out.bytes());
 }
