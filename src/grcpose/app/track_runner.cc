@@ -734,8 +734,10 @@ void CollectRows(const TrackJobOptions& options, const TrackSource& src, const O
   };
   // Proxy depth: the depth's units per metre of each frame, per mode (1 otherwise).
   std::map<OutputMode, std::vector<double>> depth_units_per_metre;
-  depth_units_per_metre[options.mode] =
-      DepthUnitsPerMetre(options, src, model, poses, has_pose, options.mode == OutputMode::kCausal);
+  if (decoded.mode_poses.empty()) {
+    depth_units_per_metre[options.mode] = DepthUnitsPerMetre(options, src, model, poses, has_pose,
+                                                             options.mode == OutputMode::kCausal);
+  }
   for (const auto& [mode, mp] : decoded.mode_poses) {
     depth_units_per_metre[mode] = DepthUnitsPerMetre(
         options, src, model, mp, decoded.mode_has_pose.at(mode), mode == OutputMode::kCausal);

@@ -386,8 +386,7 @@ void Tracker::RefineMap(const StepFrame& state, const FrameEstimate& estimate,
   const Sim3d parent = candidates[map].cam_from_obj;
   std::optional<Sim3d> temporal;
   if (result.motion.edge.Valid() && last_pose_ && previous_.valid) {
-    temporal =
-        frame.cam_from_world * (state.motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+    temporal = LastPoseMoved(frame, state.motion);
   }
   const bool map_mask_usable = state.mask_usable && RowMaskUsable(estimate, map);
   result.refine_mask_usable = map_mask_usable;
@@ -544,6 +543,10 @@ void Tracker::KeepPrevious(const StepFrame& state, const StepResult& result) {
   previous_.valid = true;
 }
 
+Sim3d Tracker::LastPoseMoved(const FrameInput& frame, const Sim3d& world_motion) const {
+  return frame.cam_from_world * (world_motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+}
+
 FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<Sim3d>& propagated,
                                      StepResult& result) const {
   const auto t0 = Clock::now();
@@ -556,8 +559,7 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
                                                scale_estimate_, memory, result.pool);
   if (result.pool == PoolKind::kReduced) {
     // The prediction: the last output moved by dG.
-    const Sim3d predicted =
-        frame.cam_from_world * (state.motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+    const Sim3d predicted = LastPoseMoved(frame, state.motion);
     const bool agrees =
         estimate.visible && estimate.best >= 0 &&
         ReducedPoolAgrees(options_.pool, predicted, estimate.candidates[estimate.best].cam_from_obj,

@@ -267,6 +267,9 @@ class Tracker {
   // For a frame without a mask, where the object can be: the last pose's silhouette dilated by
   // a quarter of its size (empty when there is no pose yet). Motion is estimated inside it.
   cv::Mat MotionRegion(const FrameInput& frame) const;
+  // The last output moved by a world-frame motion into this frame's camera (needs last_pose_
+  // and previous_): the prediction of the reduced pool and l_temp's target.
+  Sim3d LastPoseMoved(const FrameInput& frame, const Sim3d& world_motion) const;
   // The silhouette of the last MAP pose moved by `motion`, checked against the image.
   MaskPrediction PredictMask(const FrameInput& frame, const RelativeMotionReport& motion) const;
   // RefinePose of `start` against this frame (mask only when `mask_usable`).
