@@ -80,6 +80,7 @@ void BM_FrameEstimateK64(benchmark::State& state) {
     sum.ms_solving += d.ms_solving;
     sum.ms_emission += d.ms_emission;
     sum.ms_refine += d.ms_refine;
+    sum.ms_refine_modes += d.ms_refine_modes;
     ++n;
   }
   state.counters["descr_ms"] = ms_descriptors / n;
@@ -96,6 +97,7 @@ void BM_FrameEstimateK64(benchmark::State& state) {
   state.counters["solve_ms"] = sum.ms_solving / n;
   state.counters["emit_ms"] = sum.ms_emission / n;
   state.counters["refine_ms"] = sum.ms_refine / n;
+  state.counters["refine_modes_ms"] = sum.ms_refine_modes / n;
 }
 BENCHMARK(BM_FrameEstimateK64)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 

@@ -69,7 +69,8 @@ MatcherProblem MakeMatcherProblem(Rng& rng, const Sim3d& cam_from_obj) {
   }
   p.obs.num_valid = static_cast<int>(rows.size());
   p.obs.descriptors.resize(static_cast<Eigen::Index>(rows.size()), dim);
-  for (size_t j = 0; j < rows.size(); ++j) p.obs.descriptors.row(static_cast<Eigen::Index>(j)) = rows[j].transpose();
+  for (size_t j = 0; j < rows.size(); ++j)
+    p.obs.descriptors.row(static_cast<Eigen::Index>(j)) = rows[j].transpose();
   p.obs.mask_bbox = cv::Rect(x_min, y_min, x_max - x_min + 1, y_max - y_min + 1);
   p.obs.mask_area = p.obs.mask_bbox.area();
   return p;
@@ -148,7 +149,8 @@ TEST(FghSolver, RecoversPoseFromExactSoftCorrespondences) {
 
 TEST(FghSolver, RejectsCandidatesWithoutSupport) {
   SoftCorrespondences c;
-  const FghSolveResult r = SolveFgh(c, {}, testing::TestCamera(), TruePose(), 0.1, FghSolverOptions{});
+  const FghSolveResult r =
+      SolveFgh(c, {}, testing::TestCamera(), TruePose(), 0.1, FghSolverOptions{});
   EXPECT_FALSE(r.proj.has_value());
   EXPECT_FALSE(r.sim.has_value());
 }
@@ -257,6 +259,50 @@ TEST_F(FrameEstimatorTest, FindsPoseRgbOnly) {
   const Sim3d& best = e.candidates[e.best].cam_from_obj;
   EXPECT_LT(RotationDistance(best, truth) * 180 / M_PI, 15.0) << best.ToString();
   EXPECT_LT(TranslationDistance(best, truth), 0.05);
+}
+
+// A pool of one pose near the truth (8 degrees, 1 cm off) and wrong ones: with mode refinement
+// the near one is refined densely and scored again, and the best row is then precise.
+TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
+  const FrameInput frame =
+      testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0, DepthKind::kMeasured);
+  const DenseDescriptors descriptors = extractor_.Extract(frame.bgr, frame.mask, 0);
+  const Sim3d truth = TruePoseInObjectFrame();
+  Rng rng(3);
+  std::vector<Sim3d> pool;
+  Sim3d near = truth;
+  near.rotation = truth.rotation * testing::RotationOfAngle(rng, 8 * M_PI / 180);
+  near.translation += 0.01 * testing::RandomUnitVector(rng);
+  pool.push_back(near);
+  for (int k = 0; k < 3; ++k) {
+    Sim3d wrong = truth;
+    wrong.rotation = truth.rotation * testing::RotationOfAngle(rng, (40 + 20 * k) * M_PI / 180);
+    pool.push_back(wrong);
+  }
+  FrameEstimatorOptions options;
+  options.refine_top = 0;  // no matcher + solver refinement: only the stage under test moves rows
+  std::vector<FrameEstimate> estimates;
+  for (const int modes : {0, 8}) {
+    options.refine_modes = modes;
+    estimates.push_back(
+        FrameEstimator(options, object_, bank_)
+            .Estimate(frame, descriptors, pool, std::nullopt, {}, PoolKind::kReduced));
+  }
+  const FrameEstimate& plain = estimates[0];
+  const FrameEstimate& refined = estimates[1];
+  ASSERT_GE(plain.best, 0);
+  ASSERT_GE(refined.best, 0);
+  EXPECT_EQ(plain.diagnostics.modes_refined, 0);
+  EXPECT_GE(refined.diagnostics.modes_refined, 2);
+  EXPECT_GE(refined.diagnostics.modes_accepted, 1);
+  const Sim3d& best = refined.candidates[refined.best].cam_from_obj;
+  EXPECT_LT(RotationDistance(best, truth) * 180 / M_PI, 1.5) << best.ToString();
+  EXPECT_LT(TranslationDistance(best, truth), 0.003);
+  EXPECT_LE(RotationDistance(best, truth),
+            RotationDistance(plain.candidates[plain.best].cam_from_obj, truth));
+  // The best row is a refined pose (none of the unrefined rows), scored at that pose.
+  for (const PoseCandidate& c : plain.candidates)
+    EXPECT_NE(c.cam_from_obj.ToMatrix(), best.ToMatrix());
 }
 
 TEST_F(FrameEstimatorTest, EmptyMaskIsAResultNotAnError) {

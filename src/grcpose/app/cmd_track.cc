@@ -146,6 +146,10 @@ void AddRefineOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& cho
   cmd->add_option("--refine-candidates", options.tracker.refine.candidates,
                   "Candidates of highest emission refined before the filter (0 = none)")
       ->capture_default_str();
+  cmd->add_option("--refine-modes", options.tracker.frame.refine_modes,
+                  "Leading distinct poses of each frame refined densely and scored again before "
+                  "the filter (0 = none)")
+      ->capture_default_str();
   cmd->add_option(
          "--refine-propagated", options.tracker.refine.propagated,
          "Leading H_prop candidates refined against the new frame before the pool (0 = none)")

@@ -69,6 +69,8 @@ std::string FrameEstimatorOptions::Validate() const {
   if (top_k < 1) return "top_k must be >= 1";
   if (max_render_faces < 100) return "max_render_faces must be >= 100";
   if (num_threads < 1) return "num_threads must be >= 1";
+  if (refine_modes < 0) return "refine_modes must be >= 0";
+  if (std::string e = mode_refine.Validate(); !e.empty()) return "mode_refine: " + e;
   if (refine_top < 0 || refine_iterations < 0)
     return "refine_top and refine_iterations must be >= 0";
   if (!(nms_rotation_rad >= 0) || !(nms_translation_rel >= 0)) return "NMS thresholds must be >= 0";
@@ -108,6 +110,9 @@ struct Row {
 // What every stage after retrieval reads of the frame.
 struct FrameContext {
   const FrameEstimatorOptions& options;
+  const FrameInput& frame;
+  const Mesh& render_mesh;
+  bool render_mesh_closed = false;
   const std::vector<Vec3>& points_in_obj;
   const Observation& obs;
   const GeoCorrMatcher& matcher;
@@ -412,6 +417,47 @@ void RefineLeading(const FrameContext& ctx, const std::vector<int>& chosen,
               [&](int n) { RefineRow(ctx, rows[chosen[order[n]]]); });
 }
 
+// Dense refinement of the rows of the leading distinct poses (fused score over the chosen rows,
+// NMS radius) against the frame's mask, measured depth and colour, each scored again; a row takes
+// its refined pose when the refinement's accept rule kept it. Rows are refined independently
+// (any thread count).
+void RefineModes(const FrameContext& ctx, const std::vector<int>& chosen, std::vector<Row>& rows,
+                 FrameDiagnostics& diag) {
+  // Measured depth only: without it a refined silhouette fits a wrong mode about as well as the
+  // right one, and the track switches modes more often.
+  if (ctx.frame.depth_kind != DepthKind::kMeasured || ctx.frame.depth.empty()) return;
+  std::vector<CandidateResiduals> residuals;
+  std::vector<Sim3d> poses;
+  for (const int c : chosen) {
+    residuals.push_back(rows[c].residuals);
+    poses.push_back(rows[c].candidate.cam_from_obj);
+  }
+  const std::vector<int> modes = NonMaxSuppressPoses(
+      poses, ctx.scorer.Combine(residuals), ctx.options.nms_rotation_rad,
+      ctx.options.nms_translation_rel, ctx.diameter_m, ctx.options.refine_modes);
+  RefineInput in;
+  in.camera = ctx.frame.camera;
+  in.mask = ctx.obs.mask;
+  in.depth = ctx.frame.depth;
+  in.bgr = ctx.frame.bgr;
+  in.mesh = &ctx.render_mesh;
+  RefineOptions ro = ctx.options.mode_refine;
+  ro.estimate_scale = ctx.estimate_scale;
+  ro.closed_surface = ctx.render_mesh_closed;
+  std::vector<char> accepted(modes.size(), 0);
+  ParallelFor(static_cast<int>(modes.size()), ctx.options.num_threads, [&](int i) {
+    Row& row = rows[chosen[modes[i]]];
+    const RefineResult r = RefinePose(in, row.candidate.cam_from_obj, ro);
+    if (!r.accepted || !r.cam_from_obj.AllFinite()) return;
+    row.candidate.cam_from_obj = r.cam_from_obj;
+    row.candidate.world_from_obj = ctx.obs.world_from_cam * r.cam_from_obj;
+    row.residuals = ctx.scorer.Score(r.cam_from_obj, row.corr.match_mass);
+    accepted[i] = 1;
+  });
+  diag.modes_refined = static_cast<int>(modes.size());
+  diag.modes_accepted = static_cast<int>(std::count(accepted.begin(), accepted.end(), 1));
+}
+
 // The 17-d evidence row a_{t,h} of a retained row (h of k_kept, with emission e_t(h)).
 void FillEvidenceRow(const Row& row, int h, int k_kept, double emission,
                      double held_out_improvement, PoseCandidate& c) {
@@ -542,7 +588,8 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
     matcher.SetMemorySlots(slot_of_point_);
     scorer.SetFrame(frame, obs, diameter);
   });
-  FrameContext ctx{options_, points_in_obj_, obs, matcher, scorer, options_.solver};
+  FrameContext ctx{options_, frame,   render_mesh_, render_mesh_closed_, points_in_obj_,
+                   obs,      matcher, scorer,       options_.solver};
   ctx.solver.estimate_scale = estimate_scale;
   ctx.object_diameter_m = object_.diameter_m;
   ctx.diameter_m = diameter;
@@ -559,6 +606,9 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
   if (rows.empty()) return out;
   const RankDedup dedup = Timed(diag.ms_dedup, [&] { return DedupByRank(ctx, rows); });
   Timed(diag.ms_refine, [&] { RefineLeading(ctx, dedup.chosen, rows); });
+  if (options_.refine_modes > 0 && options_.mode_refine.iterations > 0) {
+    Timed(diag.ms_refine_modes, [&] { RefineModes(ctx, dedup.chosen, rows, diag); });
+  }
   Timed(diag.ms_evidence, [&] {
     const double best_residual = FillEvidence(ctx, rows, dedup, out);
     DiagnoseSelected(ctx, rows[dedup.chosen[out.best]], best_residual, diag);

@@ -8,6 +8,7 @@
 #include "grcpose/features/retrieval.h"
 #include "grcpose/features/template_bank.h"
 #include "grcpose/mesh/onboarding.h"
+#include "grcpose/refine/refine.h"
 #include "grcpose/solvers/pnp.h"
 #include "grcpose/solvers/sim3_ransac.h"
 #include "grcpose/track/candidate.h"
@@ -43,6 +44,13 @@ struct FrameEstimatorOptions {
   // further matcher + solver passes (0 disables).
   int refine_top = 4;
   int refine_iterations = 2;
+  // Dense refinement of the leading modes (refine/refine.h) before emission, with measured
+  // depth only: the rows of the `refine_modes` leading distinct poses (NMS radius) are refined
+  // against the mask, the depth and colour, and scored again, so that the posterior chooses
+  // among precise poses (a mode near the truth but a few degrees off loses to a wrong mode that
+  // fits better where it is). 0 = off.
+  int refine_modes = 4;
+  RefineOptions mode_refine;
   // Workers over the pool's parents (matcher, solver, emission); results do not depend on it.
   int num_threads = 1;
   uint64_t seed = 0;
@@ -53,6 +61,7 @@ struct FrameEstimatorOptions {
 struct FrameDiagnostics {
   int num_retrieval = 0, num_pnp = 0, num_sim3 = 0, num_propagated = 0;
   int num_after_nms = 0, retained_k = 0, num_proj_solved = 0, num_sim_solved = 0;
+  int modes_refined = 0, modes_accepted = 0;  // RefineModes
   int descriptor_matches = 0, pnp_inliers = 0, sim3_inliers = 0;
   double best_residual_rel = 0;      // smallest solver 3D (or reprojection->metric) residual / d
   double selected_residual_rel = 0;  // the selected candidate's residual / d
@@ -61,15 +70,16 @@ struct FrameDiagnostics {
   double residual_3d_rel = 0;  // selected: weighted mean 3D residual / d (depth lanes)
   bool reduced_pool = false;   // the pool was H_prop alone (PoolKind::kReduced)
   // Wall time of each stage of FrameEstimator::Estimate, in order.
-  double ms_observation = 0;  // BuildObservation
-  double ms_retrieval = 0;    // RetrieveTemplates (H_retr)
-  double ms_frame_setup = 0;  // matcher affinity S and emission ROI of the frame
-  double ms_geometric = 0;    // ProposeGeometric (H_2D3D, H_3D3D)
-  double ms_pool = 0;         // BuildPool (NMS, top K)
-  double ms_parents = 0;      // ScoreParents (matcher, solver, emission per parent)
-  double ms_dedup = 0;        // DedupByRank
-  double ms_refine = 0;       // RefineLeading
-  double ms_evidence = 0;     // FillEvidence and the selected row's diagnostics
+  double ms_observation = 0;   // BuildObservation
+  double ms_retrieval = 0;     // RetrieveTemplates (H_retr)
+  double ms_frame_setup = 0;   // matcher affinity S and emission ROI of the frame
+  double ms_geometric = 0;     // ProposeGeometric (H_2D3D, H_3D3D)
+  double ms_pool = 0;          // BuildPool (NMS, top K)
+  double ms_parents = 0;       // ScoreParents (matcher, solver, emission per parent)
+  double ms_dedup = 0;         // DedupByRank
+  double ms_refine = 0;        // RefineLeading
+  double ms_refine_modes = 0;  // RefineModes
+  double ms_evidence = 0;      // FillEvidence and the selected row's diagnostics
   // Inside ScoreParents, summed over its workers (CPU time, not wall time).
   double ms_matching = 0, ms_solving = 0, ms_emission = 0;
 };

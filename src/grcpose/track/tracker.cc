@@ -72,6 +72,17 @@ std::string TrackerOptions::Validate() const {
   return {};
 }
 
+namespace {
+
+// The frame estimator's options: refinement iterations of 0 turn its mode refinement off too.
+FrameEstimatorOptions EstimatorOptions(const TrackerOptions& options) {
+  FrameEstimatorOptions frame = options.frame;
+  if (options.refine.refine.iterations <= 0) frame.refine_modes = 0;
+  return frame;
+}
+
+}  // namespace
+
 Tracker::Tracker(std::shared_ptr<const ObjectModel> model, const TrackerOptions& options)
     : Tracker(options, NonNull(model).object(), model->bank(), model->extractor()) {
   model_ = std::move(model);
@@ -83,7 +94,7 @@ Tracker::Tracker(const TrackerOptions& options, const OnboardedObject& object,
       object_(object),
       bank_(bank),
       extractor_(extractor),
-      estimator_(options.frame, object, bank),
+      estimator_(EstimatorOptions(options), object, bank),
       filter_(options.filter),
       memory_([&] {
         SurfaceMemoryOptions m = options.memory;
