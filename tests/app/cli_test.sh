@@ -62,10 +62,13 @@ for r in ran:
     assert math.isfinite(r["loss_before"]) and math.isfinite(r["loss_after"]), r
     assert not r["accepted"] or r["loss_after"] <= r["loss_before"], r
     assert 0 <= r["fusion_weight"] <= 1 and r["candidates_refined"] == 2, r
+seen = [f["candidates"] for f in frames if "candidates" in f]
+assert any(c["modes_refined"] > 0 for c in seen), "no leading mode was refined (--refine-modes)"
+assert all(0 <= c["modes_accepted"] <= c["modes_refined"] <= 4 for c in seen), seen
 PY
 "$G" track --dataset "$D" --scene 0 --out "$W/r0.csv" --refine-iters 0 --diagnostics "$W/r0.json" \
   > /dev/null 2>&1 || fail "track --refine-iters 0 failed"
-python3 -c "import json,sys; sys.exit(any(f['refine']['ran'] for f in json.load(open(sys.argv[1]))[0]['frames']))" \
+python3 -c "import json,sys; sys.exit(any(f['refine']['ran'] or f.get('candidates', {}).get('modes_refined', 0) for f in json.load(open(sys.argv[1]))[0]['frames']))" \
   "$W/r0.json" || fail "--refine-iters 0 still refined"
 
 # Ground truth as results scores AR = 1 (the evaluator and the writers agree end to end).
@@ -147,6 +150,7 @@ expect_error "not_there.ply" "$W/x.csv" -- track --dataset "$D" --scene 0 --mesh
 expect_error "object-diameter" "$W/x.csv" -- track --dataset "$D" --scene 0 --depth none --object-diameter -1 --out "$W/x.csv"
 expect_error "refine" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-iters -1 --out "$W/x.csv"
 expect_error "refine" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-candidates -2 --out "$W/x.csv"
+expect_error "refine_modes" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-modes -1 --out "$W/x.csv"
 expect_error "lifted_edge_jump_factor" "$W/x.csv" -- track --dataset "$D" --scene 0 --jump-lifted-factor 0.5 --out "$W/x.csv"
 printf 'scene_id,im_id,obj_id,score,R,t,time\n0,0,1,1,1 0 0 0 1 0 0 0,0 0 500,0.1\n' > "$W/bad.csv"
 expect_error "line 2" "$W/bad.json" -- eval --dataset "$D" --results "$W/bad.csv" --json "$W/bad.json"
