@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -18,6 +19,37 @@ cv::Mat Ellipse(int radius_px) {
 cv::Rect Padded(const cv::Rect& r, int pad, const cv::Size& size) {
   return cv::Rect(r.x - pad, r.y - pad, r.width + 2 * pad, r.height + 2 * pad) &
          cv::Rect(0, 0, size.width, size.height);
+}
+
+// Depth range of the rendered surface (0 where nothing is rendered).
+std::pair<double, double> RenderedDepthRange(const cv::Mat& rendered_depth) {
+  double z_min = std::numeric_limits<double>::infinity(), z_max = 0;
+  for (int y = 0; y < rendered_depth.rows; ++y) {
+    const float* zr = rendered_depth.ptr<float>(y);
+    for (int x = 0; x < rendered_depth.cols; ++x) {
+      if (zr[x] > 0) z_min = std::min<double>(z_min, zr[x]), z_max = std::max<double>(z_max, zr[x]);
+    }
+  }
+  return {z_min, z_max};
+}
+
+// Depth range (10th to 90th percentile) measured inside `region`: where the object is, from a
+// shape prior that follows the image rather than the pose. Empty range without readings.
+std::pair<double, double> MeasuredDepthRange(const cv::Mat& depth, const cv::Mat& region) {
+  std::vector<float> z;
+  for (int y = 0; y < depth.rows; ++y) {
+    const float* d = depth.ptr<float>(y);
+    const uint8_t* r = region.ptr<uint8_t>(y);
+    for (int x = 0; x < depth.cols; ++x) {
+      if (r[x] && d[x] > 0) z.push_back(d[x]);
+    }
+  }
+  if (z.size() < 8) return {std::numeric_limits<double>::infinity(), 0.0};
+  const size_t lo = z.size() / 10, hi = z.size() - 1 - z.size() / 10;
+  std::nth_element(z.begin(), z.begin() + lo, z.end());
+  const double z_lo = z[lo];
+  std::nth_element(z.begin(), z.begin() + hi, z.end());
+  return {z_lo, static_cast<double>(z[hi])};
 }
 
 }  // namespace
@@ -130,6 +162,7 @@ cv::Mat ColourModel::ForegroundProbability(const cv::Mat& bgr, const cv::Rect& r
 
 MaskPredictor::MaskPredictor(const MaskPredictorOptions& options)
     : options_(options), colour_(options.histogram_bins) {
+  if (const char* e = std::getenv("GRC_PRIOR")) use_prior_ = std::atoi(e);  // EXPERIMENT
   if (const std::string e = options_.Validate(); !e.empty()) throw OptionsError(e);
 }
 
@@ -142,10 +175,11 @@ void MaskPredictor::Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given)
 }
 
 MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& rendered_depth,
-                                      double diameter_m, int unsupported_frames) const {
+                                      double diameter_m, int unsupported_frames,
+                                      const cv::Mat& prior) const {
   MaskPrediction prediction;
   if (!rendered_depth.empty()) {
-    prediction = FromRendering(frame, rendered_depth, diameter_m, unsupported_frames > 0);
+    prediction = FromRendering(frame, rendered_depth, diameter_m, unsupported_frames > 0, prior);
     // A weak prediction shortly after supported ones is kept (partial occlusion, a fast move):
     // the whole-image search is for an object that stayed lost.
     if (prediction.reliable || unsupported_frames < options_.search_after_frames) return prediction;
@@ -163,33 +197,33 @@ MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& re
 // (>= 0.2), the band along its boundary when object-like (>= 0.5), and pixels outside S when
 // clearly object-coloured (>= 0.65; >= 0.35 with depth agreeing).
 MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
-                                            double diameter_m, bool widen) const {
+                                            double diameter_m, bool widen,
+                                            const cv::Mat& prior) const {
   MaskPrediction out;
   out.source = MaskSource::kPredicted;
   out.mask = cv::Mat::zeros(frame.bgr.size(), CV_8U);
   const cv::Mat silhouette = rendered_depth > 0;
   const int area = cv::countNonZero(silhouette);
   if (area < options_.min_pixels) return out;
-  const cv::Rect box = cv::boundingRect(silhouette);
+  const bool use_prior = !prior.empty() && cv::countNonZero(prior) >= options_.min_pixels;
+  const cv::Mat shape = use_prior ? cv::Mat(prior > 0) : silhouette;
+  const cv::Rect shape_box = cv::boundingRect(shape);
+  const cv::Rect box = shape_box | cv::boundingRect(silhouette);
   const int band = options_.band_px;
-  // The mask may reach beyond S by a sixth of the object's size (it follows the image, not
-  // only the predicted pose), a third when the pose is stale.
-  const int size_px = std::max(box.width, box.height);
+  // The mask may reach beyond the shape by a sixth of the object's size (it follows the image,
+  // not only the predicted pose), a third when the pose is stale.
+  const int size_px = std::max(shape_box.width, shape_box.height);
   const int reach = std::max(band, widen ? size_px / 3 : size_px / 6);
   const cv::Rect roi = Padded(box, reach + 1, frame.bgr.size());
   cv::Mat inner, outer;
-  cv::erode(silhouette(roi), inner, Ellipse(band));
-  cv::dilate(silhouette(roi), outer, Ellipse(reach));
+  cv::erode(shape(roi), inner, Ellipse(band));
+  cv::dilate(shape(roi), outer, Ellipse(reach));
   const cv::Mat p = colour_.ForegroundProbability(frame.bgr, roi);
   const bool has_depth = !frame.depth.empty();
   const double tol = std::max(0.01, options_.depth_tolerance_rel * diameter_m);
-  double z_min = std::numeric_limits<double>::infinity(), z_max = 0;
-  for (int y = 0; y < roi.height; ++y) {
-    const float* zr = rendered_depth.ptr<float>(roi.y + y) + roi.x;
-    for (int x = 0; x < roi.width; ++x) {
-      if (zr[x] > 0) z_min = std::min<double>(z_min, zr[x]), z_max = std::max<double>(z_max, zr[x]);
-    }
-  }
+  const auto [z_min, z_max] = use_prior && has_depth
+                                  ? MeasuredDepthRange(frame.depth(roi), cv::countNonZero(inner) >= 8 ? inner : shape(roi))
+                                  : RenderedDepthRange(rendered_depth(roi));
   int depth_checked = 0, depth_agree = 0, kept = 0;
   double colour_evidence = 0;
   for (int y = 0; y < roi.height; ++y) {
@@ -197,23 +231,27 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
     const float* zm = has_depth ? frame.depth.ptr<float>(roi.y + y) + roi.x : nullptr;
     const uint8_t* in = inner.ptr<uint8_t>(y);
     const uint8_t* near = outer.ptr<uint8_t>(y);
+    const uint8_t* in_shape = shape.ptr<uint8_t>(roi.y + y) + roi.x;
     const float* prob = p.ptr<float>(y);
     uint8_t* dst = out.mask.ptr<uint8_t>(roi.y + y) + roi.x;
     for (int x = 0; x < roi.width; ++x) {
-      if (!near[x]) continue;
       const bool on_surface = zr[x] > 0;
       const bool measured = zm != nullptr && zm[x] > 0;
+      const bool in_range = measured && zm[x] >= z_min - tol && zm[x] <= z_max + tol;
       bool depth_ok = true;
       if (measured && on_surface) {
-        depth_ok = std::abs(zm[x] - zr[x]) <= tol;
+        const bool agree = std::abs(zm[x] - zr[x]) <= tol;
         ++depth_checked;
-        depth_agree += depth_ok;
+        depth_agree += agree;
+        depth_ok = agree || (use_prior && in_range);
       } else if (measured) {
-        depth_ok = zm[x] >= z_min - tol && zm[x] <= z_max + tol;
+        depth_ok = in_range;
       }
       if (on_surface) colour_evidence += std::max(0.f, 2 * prob[x] - 1);
-      const float need = in[x] ? 0.2f : on_surface ? 0.5f : (measured && depth_ok ? 0.35f : 0.65f);
-      if (depth_ok && (colour_.Empty() ? on_surface : prob[x] >= need)) {
+      if (!near[x]) continue;
+      const float need = in[x] ? 0.2f : in_shape[x] ? 0.5f : (measured && depth_ok ? 0.35f : 0.65f);
+      const bool fg = depth_ok && (colour_.Empty() ? in_shape[x] != 0 : prob[x] >= need);
+      if (fg) {
         dst[x] = 255;
         ++kept;
       }

@@ -73,18 +73,24 @@ class MaskPredictor {
   // so colour and depth may extend the mask up to a third of the silhouette's size beyond it;
   // from search_after_frames on (or without a pose) an unsupported prediction is replaced by
   // a whole-image search.
+  // `prior`: a shape prior that follows the image (the previous frame's mask moved by the
+  // motion; empty: the rendered silhouette is the shape). With it the mask is decided around
+  // the prior, and measured depth is checked against the depth range inside the prior as well
+  // as against the rendering, so that an error of the pose does not become an error of the mask.
   MaskPrediction Predict(const FrameInput& frame, const cv::Mat& rendered_depth, double diameter_m,
-                         int unsupported_frames = 0) const;
+                         int unsupported_frames = 0, const cv::Mat& prior = {}) const;
   bool HasColourModel() const { return !colour_.Empty(); }
 
  private:
   MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
-                               double diameter_m, bool widen) const;
+                               double diameter_m, bool widen, const cv::Mat& prior) const;
   MaskPrediction Search(const FrameInput& frame) const;
 
   MaskPredictorOptions options_;
   ColourModel colour_;
   double reference_area_ = 0;  // pixels of the last given mask
+ public:
+  int use_prior_ = 1;  // EXPERIMENT
 };
 
 }  // namespace grcpose

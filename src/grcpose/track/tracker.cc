@@ -210,6 +210,29 @@ cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
   return region;
 }
 
+// The previous frame's mask, when it was given or reliably predicted, moved in the image as the
+// predicted pose moves the object's centre from the previous frame (shift, and scale by the
+// depth ratio about the mask's centroid): a shape prior that follows the image, not the pose.
+cv::Mat Tracker::MovedPreviousMask(const FrameInput& frame, const Sim3d& cam_from_obj) const {
+  if (mask_predictor_.use_prior_ == 0) return {};
+  if (unsupported_mask_frames_ > 0 || !last_pose_ || previous_.mask.empty()) return {};
+  const cv::Moments m = cv::moments(previous_.mask, true);
+  if (m.m00 < options_.frame.observation.min_mask_pixels) return {};
+  const auto before = previous_.camera.Project(last_pose_->translation);
+  const auto after = frame.camera.Project(cam_from_obj.translation);
+  if (!before || !after) return {};
+  const double scale =
+      std::clamp(last_pose_->translation.z() / cam_from_obj.translation.z(), 0.5, 2.0);
+  const double cx = m.m10 / m.m00, cy = m.m01 / m.m00;
+  const Vec2 shift = *after - *before;
+  const cv::Matx23d warp(scale, 0, cx + shift.x() - scale * cx, 0, scale,
+                         cy + shift.y() - scale * cy);
+  cv::Mat moved;
+  cv::warpAffine(previous_.mask, moved, warp, frame.bgr.size(), cv::INTER_NEAREST,
+                 cv::BORDER_CONSTANT, 0);
+  return moved;
+}
+
 MaskPrediction Tracker::PredictMask(const FrameInput& frame,
                                     const RelativeMotionReport& motion) const {
   const double diameter = object_.diameter_m * scale_estimate_.value_or(1.0);
@@ -219,7 +242,8 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
     const Sim3d cam_from_obj = frame.cam_from_world * (world_motion * world_from_obj);
     const cv::Mat rendered =
         RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera, kRenderDepth).depth;
-    return mask_predictor_.Predict(frame, rendered, diameter, unsupported_mask_frames_);
+    return mask_predictor_.Predict(frame, rendered, diameter, unsupported_mask_frames_,
+                                   MovedPreviousMask(frame, cam_from_obj));
   };
   if (!motion.edge.Valid()) return predict_at(Sim3d::Identity());
   // A motion edge fitted on a poor previous mask can carry the prediction off the object: an

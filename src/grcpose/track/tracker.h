@@ -272,6 +272,7 @@ class Tracker {
   Sim3d LastPoseMoved(const FrameInput& frame, const Sim3d& world_motion) const;
   // The silhouette of the last MAP pose moved by `motion`, checked against the image.
   MaskPrediction PredictMask(const FrameInput& frame, const RelativeMotionReport& motion) const;
+  cv::Mat MovedPreviousMask(const FrameInput& frame, const Sim3d& cam_from_obj) const;
   // RefinePose of `start` against this frame (mask only when `mask_usable`).
   RefineResult RefineAgainst(const FrameInput& frame, const cv::Mat& mask, bool mask_usable,
                              const Sim3d& start, const std::optional<Sim3d>& temporal) const;
