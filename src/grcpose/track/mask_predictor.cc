@@ -163,6 +163,7 @@ cv::Mat ColourModel::ForegroundProbability(const cv::Mat& bgr, const cv::Rect& r
 MaskPredictor::MaskPredictor(const MaskPredictorOptions& options)
     : options_(options), colour_(options.histogram_bins) {
   if (const char* e = std::getenv("GRC_PRIOR")) use_prior_ = std::atoi(e);  // EXPERIMENT
+  if (const char* e = std::getenv("GRC_GROW")) grow_ = std::atoi(e);  // EXPERIMENT
   if (const std::string e = options_.Validate(); !e.empty()) throw OptionsError(e);
 }
 
@@ -238,9 +239,9 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
       const bool on_surface = zr[x] > 0;
       const bool measured = zm != nullptr && zm[x] > 0;
       const bool in_range = measured && zm[x] >= z_min - tol && zm[x] <= z_max + tol;
-      bool depth_ok = true;
+      bool depth_ok = true, agree = false;
       if (measured && on_surface) {
-        const bool agree = std::abs(zm[x] - zr[x]) <= tol;
+        agree = std::abs(zm[x] - zr[x]) <= tol;
         ++depth_checked;
         depth_agree += agree;
         depth_ok = agree || (use_prior && in_range);
@@ -249,7 +250,9 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
       }
       if (on_surface) colour_evidence += std::max(0.f, 2 * prob[x] - 1);
       if (!near[x]) continue;
-      const float need = in[x] ? 0.2f : in_shape[x] ? 0.5f : (measured && depth_ok ? 0.35f : 0.65f);
+      const float need = in[x] || (agree && grow_) ? 0.2f
+                         : in_shape[x] || (on_surface && grow_) ? 0.5f
+                         : (measured && depth_ok ? 0.35f : 0.65f);
       const bool fg = depth_ok && (colour_.Empty() ? in_shape[x] != 0 : prob[x] >= need);
       if (fg) {
         dst[x] = 255;

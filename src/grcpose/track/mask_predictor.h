@@ -91,6 +91,7 @@ class MaskPredictor {
   double reference_area_ = 0;  // pixels of the last given mask
  public:
   int use_prior_ = 1;  // EXPERIMENT
+  int grow_ = 1;  // EXPERIMENT
 };
 
 }  // namespace grcpose
