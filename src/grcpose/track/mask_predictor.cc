@@ -21,6 +21,29 @@ cv::Rect Padded(const cv::Rect& r, int pad, const cv::Size& size) {
          cv::Rect(0, 0, size.width, size.height);
 }
 
+// Area in square metres that `mask` covers at the median measured depth inside it (a mask at
+// 1 / `scale` of the frame's resolution); 0 without depth readings there.
+double MetricArea(const FrameInput& frame, const cv::Mat& mask, int scale) {
+  if (frame.depth.empty() || frame.depth_kind != DepthKind::kMeasured) return 0;
+  std::vector<float> z;
+  int count = 0;
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* in = mask.ptr<uint8_t>(y);
+    const int yy = std::min(frame.depth.rows - 1, y * scale);
+    const float* d = frame.depth.ptr<float>(yy);
+    for (int x = 0; x < mask.cols; ++x) {
+      if (!in[x]) continue;
+      ++count;
+      const float v = d[std::min(frame.depth.cols - 1, x * scale)];
+      if (v > 0) z.push_back(v);
+    }
+  }
+  if (z.size() < 8) return 0;
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  const double zm = z[z.size() / 2];
+  return static_cast<double>(count) * scale * scale * zm * zm / (frame.camera.fx * frame.camera.fy);
+}
+
 // Depth range of the rendered surface (0 where nothing is rendered).
 std::pair<double, double> RenderedDepthRange(const cv::Mat& rendered_depth) {
   double z_min = std::numeric_limits<double>::infinity(), z_max = 0;
@@ -76,6 +99,12 @@ std::string MaskPredictorOptions::Validate() const {
   if (!(min_support >= 0 && min_support <= 1)) return "mask min_support must be in [0, 1]";
   if (min_pixels < 1) return "mask min_pixels must be >= 1";
   if (search_after_frames < 0) return "mask search_after_frames must be >= 0";
+  if (!(search_max_metric_ratio >= search_min_area_ratio)) {
+    return "mask search_max_metric_ratio must be >= search_min_area_ratio";
+  }
+  if (!(min_visible_fraction > 0 && min_visible_fraction <= 1)) {
+    return "mask min_visible_fraction must be in (0, 1]";
+  }
   if (!(search_min_area_ratio > 0 && search_max_area_ratio >= search_min_area_ratio)) {
     return "mask search area ratios must satisfy 0 < min <= max";
   }
@@ -163,16 +192,22 @@ cv::Mat ColourModel::ForegroundProbability(const cv::Mat& bgr, const cv::Rect& r
 MaskPredictor::MaskPredictor(const MaskPredictorOptions& options)
     : options_(options), colour_(options.histogram_bins) {
   if (const char* e = std::getenv("GRC_PRIOR")) use_prior_ = std::atoi(e);  // EXPERIMENT
+  if (const char* e = std::getenv("GRC_MINVIS")) options_.min_visible_fraction = std::atof(e);  // EXPERIMENT
   if (const char* e = std::getenv("GRC_GROW")) grow_ = std::atoi(e);  // EXPERIMENT
   if (const std::string e = options_.Validate(); !e.empty()) throw OptionsError(e);
 }
 
-void MaskPredictor::Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given) {
+void MaskPredictor::Observe(const FrameInput& frame, const cv::Mat& mask, bool given) {
   const int area = cv::countNonZero(mask);
   if (area < options_.min_pixels) return;
-  if (given) reference_area_ = area;
+  const cv::Moments m = cv::moments(mask, true);
+  last_centroid_ = cv::Point2d(m.m10 / m.m00, m.m01 / m.m00);
+  if (given) {
+    reference_area_ = area;
+    if (const double a = MetricArea(frame, mask, 1); a > 0) reference_metric_area_ = a;
+  }
   const double rate = colour_.Empty() ? 1.0 : (given ? 0.3 : options_.update_rate);
-  colour_.Learn(bgr, mask, 3 * options_.band_px, rate);
+  colour_.Learn(frame.bgr, mask, 3 * options_.band_px, rate);
 }
 
 MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& rendered_depth,
@@ -225,8 +260,8 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   const auto [z_min, z_max] = use_prior && has_depth
                                   ? MeasuredDepthRange(frame.depth(roi), cv::countNonZero(inner) >= 8 ? inner : shape(roi))
                                   : RenderedDepthRange(rendered_depth(roi));
-  int depth_checked = 0, depth_agree = 0, kept = 0;
-  double colour_evidence = 0;
+  int depth_checked = 0, depth_agree = 0, occluded = 0, kept = 0;
+  double colour_evidence = 0, occluded_colour = 0;
   for (int y = 0; y < roi.height; ++y) {
     const float* zr = rendered_depth.ptr<float>(roi.y + y) + roi.x;
     const float* zm = has_depth ? frame.depth.ptr<float>(roi.y + y) + roi.x : nullptr;
@@ -244,6 +279,12 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
         agree = std::abs(zm[x] - zr[x]) <= tol;
         ++depth_checked;
         depth_agree += agree;
+        // In front and not object-coloured: an occluder (object colour in front means the
+        // pose is behind the object, which is no occlusion).
+        if (zm[x] < zr[x] - tol && prob[x] < 0.5f) {
+          ++occluded;
+          occluded_colour += std::max(0.f, 2 * prob[x] - 1);
+        }
         depth_ok = agree || (use_prior && in_range);
       } else if (measured) {
         depth_ok = in_range;
@@ -265,9 +306,18 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   // P = 0.5, count as none) and, where depth is measured, the fraction of it on the rendered
   // surface, discounted when the colour disagrees (a pose drifted onto a supporting surface
   // agrees with its depth).
-  const double colour_support = colour_.Empty() ? 0.0 : colour_evidence / area;
+  // Pixels of the silhouette behind an occluder (measured depth in front of it) are neither
+  // support nor evidence against it, as long as at least min_visible_fraction of it is seen.
+  const int seen = depth_checked - occluded;
+  const bool occlusion_aware = has_depth && occluded > 0 &&
+                               seen >= options_.min_visible_fraction * depth_checked;
+  const double colour_support =
+      colour_.Empty() ? 0.0
+      : occlusion_aware
+          ? (colour_evidence - occluded_colour) / std::max(1, area - occluded)
+          : colour_evidence / area;
   out.support = has_depth && depth_checked > area / 4
-                    ? static_cast<double>(depth_agree) / depth_checked *
+                    ? static_cast<double>(depth_agree) / (occlusion_aware ? seen : depth_checked) *
                           (colour_.Empty() ? 1.0 : std::min(1.0, colour_support / 0.5))
                     : colour_support;
   out.reliable = out.support >= options_.min_support && kept >= options_.min_pixels;
@@ -305,10 +355,23 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
                           a > options_.search_max_area_ratio * reference)) {
       continue;
     }
-    // How object-coloured the blob is, less a penalty for an implausible size.
+    // How object-coloured the blob is, less a penalty for an implausible size and for the
+    // distance from where the object was last seen. With measured depth, a blob whose size in
+    // metres does not fit the object's (a look-alike further away or nearer) is rejected.
     const double mean_p = p_sum[c] / a;
     if (mean_p < 0.85) continue;
-    const double score = mean_p - (reference > 0 ? 0.05 * std::abs(std::log(a / reference)) : 0.0);
+    if (reference_metric_area_ > 0) {
+      const double metric = MetricArea(frame, labels == c, 2);
+      if (metric > 0 && (metric < options_.search_min_area_ratio * reference_metric_area_ ||
+                         metric > options_.search_max_metric_ratio * reference_metric_area_)) {
+        continue;
+      }
+    }
+    double score = mean_p - (reference > 0 ? 0.05 * std::abs(std::log(a / reference)) : 0.0);
+    if (last_centroid_) {
+      const cv::Point2d centre(2 * centroids.at<double>(c, 0), 2 * centroids.at<double>(c, 1));
+      score -= 0.1 * cv::norm(centre - *last_centroid_) / std::hypot(bgr.cols, bgr.rows);
+    }
     if (best < 0 || score > best_score) {
       best = c;
       best_score = score;

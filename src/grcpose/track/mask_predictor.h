@@ -1,6 +1,7 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 
 #include "grcpose/track/observation.h"
@@ -31,6 +32,13 @@ struct MaskPredictorOptions {
   // occlusion is carried by the posterior; a search that finds a look-alike costs more).
   double search_min_area_ratio = 0.2, search_max_area_ratio = 5.0;
   int search_after_frames = 3;
+  // With measured depth, a searched blob's area in square metres is within
+  // [search_min_area_ratio, search_max_metric_ratio] of the given mask's (a look-alike at
+  // another distance has a plausible pixel area but not a plausible size).
+  double search_max_metric_ratio = 2.5;
+  // Silhouette pixels behind an occluder are left out of the support while at least this
+  // fraction of the silhouette is seen.
+  double min_visible_fraction = 0.15;
   std::string Validate() const;
 };
 
@@ -66,7 +74,8 @@ class MaskPredictor {
  public:
   explicit MaskPredictor(const MaskPredictorOptions& options = {});
   // A frame's mask was given or predicted reliably: learn from it.
-  void Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given);
+  // `frame`: its colour, and its measured depth for the object's size in metres.
+  void Observe(const FrameInput& frame, const cv::Mat& mask, bool given);
   // `rendered_depth`: CV_32F depth of the predicted pose (empty: no pose to predict from);
   // `frame.depth` is used when the frame has measured or proxy depth. `unsupported_frames`:
   // how many frames in a row had no supported mask; from one on the predicted pose is stale,
@@ -88,7 +97,9 @@ class MaskPredictor {
 
   MaskPredictorOptions options_;
   ColourModel colour_;
-  double reference_area_ = 0;  // pixels of the last given mask
+  double reference_area_ = 0;         // pixels of the last given mask
+  double reference_metric_area_ = 0;  // its area in m^2 (measured depth), 0 when unknown
+  std::optional<cv::Point2d> last_centroid_;  // of the last given or reliable mask
  public:
   int use_prior_ = 1;  // EXPERIMENT
   int grow_ = 1;  // EXPERIMENT

@@ -542,12 +542,16 @@ void Tracker::HandleLoss(bool visible, StepResult& result) {
 
 // The colour model learns from given masks and from reliable predictions of visible frames.
 void Tracker::LearnMaskColours(const StepFrame& state, const StepResult& result) {
+  // A searched mask counts as supported once the pose estimated from it explains it well: the
+  // object is re-acquired and the next frame's mask follows it (the searched mask moved).
+  const bool reacquired = result.mask_source == MaskSource::kSearched &&
+                          result.map_emission_confidence >= reacquire_confidence_;
   unsupported_mask_frames_ =
-      result.visible && result.mask_reliable ? 0 : unsupported_mask_frames_ + 1;
+      result.visible && (result.mask_reliable || reacquired) ? 0 : unsupported_mask_frames_ + 1;
   if (options_.predict_missing_masks &&
       (result.mask_source == MaskSource::kGiven ||
        (result.mask_source == MaskSource::kPredicted && result.mask_reliable && result.visible))) {
-    mask_predictor_.Observe(state.frame.bgr, state.mask, result.mask_source == MaskSource::kGiven);
+    mask_predictor_.Observe(state.frame, state.mask, result.mask_source == MaskSource::kGiven);
   }
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <memory>
+#include <cstdlib>
 #include <optional>
 #include <string>
 #include <vector>
@@ -290,6 +291,7 @@ class Tracker {
   MaskPredictor mask_predictor_;
   Mesh refine_mesh_;  // SimplifyForRendering(object.mesh, refine.max_mesh_faces), when refining
   bool refine_mesh_closed_ = false;
+  double reacquire_confidence_ = std::getenv("GRC_REACQ") ? std::atof(std::getenv("GRC_REACQ")) : 0.5;  // EXPERIMENT
   int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
