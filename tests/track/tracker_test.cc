@@ -229,6 +229,83 @@ TEST(MaskPredictor, WithoutPoseOrColourModelPredictsNothing) {
   EXPECT_FALSE(bad.Validate().empty());
 }
 
+// Red discs (object colour) on a grey wall 1 m away, with measured depth, for MaskPredictor.
+constexpr int kDiscRadius = 20;
+const cv::Scalar kRed(20, 40, 220), kGrey(190, 190, 190);
+
+FrameInput DiscFrame(const std::vector<std::pair<cv::Point, float>>& discs) {
+  FrameInput f;
+  f.camera = testing::TestCamera(160, 120);
+  f.bgr = cv::Mat(120, 160, CV_8UC3, kGrey);
+  f.depth = cv::Mat(120, 160, CV_32F, cv::Scalar(1.0f));
+  f.depth_kind = DepthKind::kMeasured;
+  for (const auto& [centre, z] : discs) {
+    cv::circle(f.bgr, centre, kDiscRadius, kRed, cv::FILLED);
+    cv::circle(f.depth, centre, kDiscRadius, cv::Scalar(z), cv::FILLED);
+  }
+  return f;
+}
+
+cv::Mat DiscMask(cv::Point centre) {
+  cv::Mat m = cv::Mat::zeros(120, 160, CV_8U);
+  cv::circle(m, centre, kDiscRadius, cv::Scalar(255), cv::FILLED);
+  return m;
+}
+
+cv::Mat RenderedDisc(cv::Point centre, float z) {
+  cv::Mat d = cv::Mat::zeros(120, 160, CV_32F);
+  cv::circle(d, centre, kDiscRadius, cv::Scalar(z), cv::FILLED);
+  return d;
+}
+
+// The pose's silhouette is 20 px off the object; the previous mask moved by the motion (the
+// shape prior) is 2 px off: the mask follows the image, not the pose.
+TEST(MaskPredictor, AShapePriorKeepsTheMaskOnTheObjectWhenThePoseIsOff) {
+  MaskPredictor predictor;
+  predictor.Observe(DiscFrame({{{80, 60}, 0.5f}}), DiscMask({80, 60}), true);
+  const FrameInput frame = DiscFrame({{{90, 60}, 0.5f}});
+  const cv::Mat truth = DiscMask({90, 60}), rendered = RenderedDisc({70, 60}, 0.5f);
+  const MaskPrediction with_prior = predictor.Predict(frame, rendered, 0.1, 0, DiscMask({88, 60}));
+  const MaskPrediction pose_only = predictor.Predict(frame, rendered, 0.1, 0);
+  EXPECT_EQ(with_prior.source, MaskSource::kPredicted);
+  EXPECT_GE(MaskIoU(with_prior.mask, truth), 0.9);
+  EXPECT_LT(MaskIoU(pose_only.mask, truth), 0.8);
+}
+
+// 70% of the object is behind a wall-coloured occluder in front of it: the rest still supports
+// the (correct) pose, and the mask is the visible part.
+TEST(MaskPredictor, AnOccluderDoesNotCountAgainstThePose) {
+  MaskPredictor predictor;
+  predictor.Observe(DiscFrame({{{80, 60}, 0.5f}}), DiscMask({80, 60}), true);
+  FrameInput frame = DiscFrame({{{80, 60}, 0.5f}});
+  const cv::Rect occluder(50, 30, 38, 60);
+  frame.bgr(occluder).setTo(kGrey);
+  frame.depth(occluder).setTo(0.3f);
+  cv::Mat visible = DiscMask({80, 60});
+  visible(occluder).setTo(0);
+  const MaskPrediction p = predictor.Predict(frame, RenderedDisc({80, 60}, 0.5f), 0.1);
+  EXPECT_TRUE(p.reliable) << p.support;
+  EXPECT_GE(MaskIoU(p.mask, visible), 0.85);
+  // Wholly hidden: nothing supports the pose.
+  frame.depth(cv::Rect(50, 30, 60, 60)).setTo(0.3f);
+  frame.bgr(cv::Rect(50, 30, 60, 60)).setTo(kGrey);
+  EXPECT_FALSE(predictor.Predict(frame, RenderedDisc({80, 60}, 0.5f), 0.1).reliable);
+}
+
+// Lost object, whole-image search: an object-coloured blob of the right size in pixels but at
+// almost twice the distance (3.6 times the area in square metres) is a look-alike; at the
+// object's distance it is taken.
+TEST(MaskPredictor, TheSearchRejectsALookAlikeOfTheWrongSizeInMetres) {
+  MaskPredictor predictor;
+  predictor.Observe(DiscFrame({{{80, 60}, 0.5f}}), DiscMask({80, 60}), true);
+  const MaskPrediction far = predictor.Predict(DiscFrame({{{40, 60}, 0.95f}}), {}, 0.1);
+  EXPECT_NE(far.source, MaskSource::kSearched);
+  EXPECT_EQ(cv::countNonZero(far.mask), 0);
+  const MaskPrediction near = predictor.Predict(DiscFrame({{{40, 60}, 0.5f}}), {}, 0.1);
+  EXPECT_EQ(near.source, MaskSource::kSearched);
+  EXPECT_GE(MaskIoU(near.mask, DiscMask({40, 60})), 0.8);
+}
+
 // Refinement of the causal output (issue 14): on the moving box it tracks at least as well as
 // without it (mean errors within 10% plus 0.3 deg / 1 mm), stays finite and reports itself.
 TEST_P(TrackerTest, RefinementTracksAtLeastAsWellAsWithout) {

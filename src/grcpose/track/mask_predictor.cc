@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -191,9 +190,6 @@ cv::Mat ColourModel::ForegroundProbability(const cv::Mat& bgr, const cv::Rect& r
 
 MaskPredictor::MaskPredictor(const MaskPredictorOptions& options)
     : options_(options), colour_(options.histogram_bins) {
-  if (const char* e = std::getenv("GRC_PRIOR")) use_prior_ = std::atoi(e);  // EXPERIMENT
-  if (const char* e = std::getenv("GRC_MINVIS")) options_.min_visible_fraction = std::atof(e);  // EXPERIMENT
-  if (const char* e = std::getenv("GRC_GROW")) grow_ = std::atoi(e);  // EXPERIMENT
   if (const std::string e = options_.Validate(); !e.empty()) throw OptionsError(e);
 }
 
@@ -257,9 +253,10 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   const cv::Mat p = colour_.ForegroundProbability(frame.bgr, roi);
   const bool has_depth = !frame.depth.empty();
   const double tol = std::max(0.01, options_.depth_tolerance_rel * diameter_m);
-  const auto [z_min, z_max] = use_prior && has_depth
-                                  ? MeasuredDepthRange(frame.depth(roi), cv::countNonZero(inner) >= 8 ? inner : shape(roi))
-                                  : RenderedDepthRange(rendered_depth(roi));
+  const auto [z_min, z_max] =
+      use_prior && has_depth
+          ? MeasuredDepthRange(frame.depth(roi), cv::countNonZero(inner) >= 8 ? inner : shape(roi))
+          : RenderedDepthRange(rendered_depth(roi));
   int depth_checked = 0, depth_agree = 0, occluded = 0, kept = 0;
   double colour_evidence = 0, occluded_colour = 0;
   for (int y = 0; y < roi.height; ++y) {
@@ -291,9 +288,9 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
       }
       if (on_surface) colour_evidence += std::max(0.f, 2 * prob[x] - 1);
       if (!near[x]) continue;
-      const float need = in[x] || (agree && grow_) ? 0.2f
-                         : in_shape[x] || (on_surface && grow_) ? 0.5f
-                         : (measured && depth_ok ? 0.35f : 0.65f);
+      const float need = in[x] || agree              ? 0.2f
+                         : in_shape[x] || on_surface ? 0.5f
+                                                     : (measured && depth_ok ? 0.35f : 0.65f);
       const bool fg = depth_ok && (colour_.Empty() ? in_shape[x] != 0 : prob[x] >= need);
       if (fg) {
         dst[x] = 255;
@@ -309,13 +306,12 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   // Pixels of the silhouette behind an occluder (measured depth in front of it) are neither
   // support nor evidence against it, as long as at least min_visible_fraction of it is seen.
   const int seen = depth_checked - occluded;
-  const bool occlusion_aware = has_depth && occluded > 0 &&
-                               seen >= options_.min_visible_fraction * depth_checked;
+  const bool occlusion_aware =
+      has_depth && occluded > 0 && seen >= options_.min_visible_fraction * depth_checked;
   const double colour_support =
-      colour_.Empty() ? 0.0
-      : occlusion_aware
-          ? (colour_evidence - occluded_colour) / std::max(1, area - occluded)
-          : colour_evidence / area;
+      colour_.Empty()   ? 0.0
+      : occlusion_aware ? (colour_evidence - occluded_colour) / std::max(1, area - occluded)
+                        : colour_evidence / area;
   out.support = has_depth && depth_checked > area / 4
                     ? static_cast<double>(depth_agree) / (occlusion_aware ? seen : depth_checked) *
                           (colour_.Empty() ? 1.0 : std::min(1.0, colour_support / 0.5))

@@ -97,12 +97,9 @@ class MaskPredictor {
 
   MaskPredictorOptions options_;
   ColourModel colour_;
-  double reference_area_ = 0;         // pixels of the last given mask
-  double reference_metric_area_ = 0;  // its area in m^2 (measured depth), 0 when unknown
+  double reference_area_ = 0;                 // pixels of the last given mask
+  double reference_metric_area_ = 0;          // its area in m^2 (measured depth), 0 when unknown
   std::optional<cv::Point2d> last_centroid_;  // of the last given or reliable mask
- public:
-  int use_prior_ = 1;  // EXPERIMENT
-  int grow_ = 1;  // EXPERIMENT
 };
 
 }  // namespace grcpose

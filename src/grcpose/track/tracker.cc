@@ -67,6 +67,9 @@ std::string TrackerOptions::Validate() const {
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) return "lost_confidence must be in [0, 1]";
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
+  if (!(reacquire_confidence >= 0 && reacquire_confidence <= 1)) {
+    return "reacquire_confidence must be in [0, 1]";
+  }
   if (const std::string e = refine.Validate(); !e.empty()) return e;
   if (const std::string e = pool.Validate(); !e.empty()) return e;
   return {};
@@ -214,7 +217,6 @@ cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
 // predicted pose moves the object's centre from the previous frame (shift, and scale by the
 // depth ratio about the mask's centroid): a shape prior that follows the image, not the pose.
 cv::Mat Tracker::MovedPreviousMask(const FrameInput& frame, const Sim3d& cam_from_obj) const {
-  if (mask_predictor_.use_prior_ == 0) return {};
   if (unsupported_mask_frames_ > 0 || !last_pose_ || previous_.mask.empty()) return {};
   const cv::Moments m = cv::moments(previous_.mask, true);
   if (m.m00 < options_.frame.observation.min_mask_pixels) return {};
@@ -545,7 +547,7 @@ void Tracker::LearnMaskColours(const StepFrame& state, const StepResult& result)
   // A searched mask counts as supported once the pose estimated from it explains it well: the
   // object is re-acquired and the next frame's mask follows it (the searched mask moved).
   const bool reacquired = result.mask_source == MaskSource::kSearched &&
-                          result.map_emission_confidence >= reacquire_confidence_;
+                          result.map_emission_confidence >= options_.reacquire_confidence;
   unsupported_mask_frames_ =
       result.visible && (result.mask_reliable || reacquired) ? 0 : unsupported_mask_frames_ + 1;
   if (options_.predict_missing_masks &&

@@ -1,7 +1,6 @@
 #pragma once
 
 #include <memory>
-#include <cstdlib>
 #include <optional>
 #include <string>
 #include <vector>
@@ -106,6 +105,9 @@ struct TrackerOptions {
   // posterior (MaskPredictor); false treats it as "object not visible".
   bool predict_missing_masks = true;
   MaskPredictorOptions mask;
+  // A searched mask (MaskSource::kSearched) whose MAP pose has at least this emission
+  // confidence re-acquires the object: the next frame's mask follows it as after a reliable one.
+  double reacquire_confidence = 0.5;
   TrackRefineOptions refine;
   // Which pool each frame runs (issue 13): full_pool_every = 1 runs the full pool every frame.
   PoolScheduleOptions pool;
@@ -291,7 +293,6 @@ class Tracker {
   MaskPredictor mask_predictor_;
   Mesh refine_mesh_;  // SimplifyForRendering(object.mesh, refine.max_mesh_faces), when refining
   bool refine_mesh_closed_ = false;
-  double reacquire_confidence_ = std::getenv("GRC_REACQ") ? std::atof(std::getenv("GRC_REACQ")) : 0.5;  // EXPERIMENT
   int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
