@@ -1,6 +1,7 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 
 #include "grcpose/track/observation.h"
@@ -31,6 +32,13 @@ struct MaskPredictorOptions {
   // occlusion is carried by the posterior; a search that finds a look-alike costs more).
   double search_min_area_ratio = 0.2, search_max_area_ratio = 5.0;
   int search_after_frames = 3;
+  // With measured depth, a searched blob's area in square metres is within
+  // [search_min_area_ratio, search_max_metric_ratio] of the given mask's (a look-alike at
+  // another distance has a plausible pixel area but not a plausible size).
+  double search_max_metric_ratio = 2.5;
+  // Silhouette pixels behind an occluder are left out of the support while at least this
+  // fraction of the silhouette is seen.
+  double min_visible_fraction = 0.15;
   std::string Validate() const;
 };
 
@@ -66,25 +74,32 @@ class MaskPredictor {
  public:
   explicit MaskPredictor(const MaskPredictorOptions& options = {});
   // A frame's mask was given or predicted reliably: learn from it.
-  void Observe(const cv::Mat& bgr, const cv::Mat& mask, bool given);
+  // `frame`: its colour, and its measured depth for the object's size in metres.
+  void Observe(const FrameInput& frame, const cv::Mat& mask, bool given);
   // `rendered_depth`: CV_32F depth of the predicted pose (empty: no pose to predict from);
   // `frame.depth` is used when the frame has measured or proxy depth. `unsupported_frames`:
   // how many frames in a row had no supported mask; from one on the predicted pose is stale,
   // so colour and depth may extend the mask up to a third of the silhouette's size beyond it;
   // from search_after_frames on (or without a pose) an unsupported prediction is replaced by
   // a whole-image search.
+  // `prior`: a shape prior that follows the image (the previous frame's mask moved by the
+  // motion; empty: the rendered silhouette is the shape). With it the mask is decided around
+  // the prior, and measured depth is checked against the depth range inside the prior as well
+  // as against the rendering, so that an error of the pose does not become an error of the mask.
   MaskPrediction Predict(const FrameInput& frame, const cv::Mat& rendered_depth, double diameter_m,
-                         int unsupported_frames = 0) const;
+                         int unsupported_frames = 0, const cv::Mat& prior = {}) const;
   bool HasColourModel() const { return !colour_.Empty(); }
 
  private:
   MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
-                               double diameter_m, bool widen) const;
+                               double diameter_m, bool widen, const cv::Mat& prior) const;
   MaskPrediction Search(const FrameInput& frame) const;
 
   MaskPredictorOptions options_;
   ColourModel colour_;
-  double reference_area_ = 0;  // pixels of the last given mask
+  double reference_area_ = 0;                 // pixels of the last given mask
+  double reference_metric_area_ = 0;          // its area in m^2 (measured depth), 0 when unknown
+  std::optional<cv::Point2d> last_centroid_;  // of the last given or reliable mask
 };
 
 }  // namespace grcpose

@@ -67,6 +67,9 @@ std::string TrackerOptions::Validate() const {
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) return "lost_confidence must be in [0, 1]";
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
+  if (!(reacquire_confidence >= 0 && reacquire_confidence <= 1)) {
+    return "reacquire_confidence must be in [0, 1]";
+  }
   if (const std::string e = refine.Validate(); !e.empty()) return e;
   if (const std::string e = pool.Validate(); !e.empty()) return e;
   return {};
@@ -221,6 +224,28 @@ cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
   return region;
 }
 
+// The previous frame's mask, when it was given or reliably predicted, moved in the image as the
+// predicted pose moves the object's centre from the previous frame (shift, and scale by the
+// depth ratio about the mask's centroid): a shape prior that follows the image, not the pose.
+cv::Mat Tracker::MovedPreviousMask(const FrameInput& frame, const Sim3d& cam_from_obj) const {
+  if (unsupported_mask_frames_ > 0 || !last_pose_ || previous_.mask.empty()) return {};
+  const cv::Moments m = cv::moments(previous_.mask, true);
+  if (m.m00 < options_.frame.observation.min_mask_pixels) return {};
+  const auto before = previous_.camera.Project(last_pose_->translation);
+  const auto after = frame.camera.Project(cam_from_obj.translation);
+  if (!before || !after) return {};
+  const double scale =
+      std::clamp(last_pose_->translation.z() / cam_from_obj.translation.z(), 0.5, 2.0);
+  const double cx = m.m10 / m.m00, cy = m.m01 / m.m00;
+  const Vec2 shift = *after - *before;
+  const cv::Matx23d warp(scale, 0, cx + shift.x() - scale * cx, 0, scale,
+                         cy + shift.y() - scale * cy);
+  cv::Mat moved;
+  cv::warpAffine(previous_.mask, moved, warp, frame.bgr.size(), cv::INTER_NEAREST,
+                 cv::BORDER_CONSTANT, 0);
+  return moved;
+}
+
 MaskPrediction Tracker::PredictMask(const FrameInput& frame,
                                     const RelativeMotionReport& motion) const {
   const double diameter = object_.diameter_m * scale_estimate_.value_or(1.0);
@@ -230,7 +255,8 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
     const Sim3d cam_from_obj = frame.cam_from_world * (world_motion * world_from_obj);
     const cv::Mat rendered =
         RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera, kRenderDepth).depth;
-    return mask_predictor_.Predict(frame, rendered, diameter, unsupported_mask_frames_);
+    return mask_predictor_.Predict(frame, rendered, diameter, unsupported_mask_frames_,
+                                   MovedPreviousMask(frame, cam_from_obj));
   };
   if (!motion.edge.Valid()) return predict_at(Sim3d::Identity());
   // A motion edge fitted on a poor previous mask can carry the prediction off the object: an
@@ -529,12 +555,16 @@ void Tracker::HandleLoss(bool visible, StepResult& result) {
 
 // The colour model learns from given masks and from reliable predictions of visible frames.
 void Tracker::LearnMaskColours(const StepFrame& state, const StepResult& result) {
+  // A searched mask counts as supported once the pose estimated from it explains it well: the
+  // object is re-acquired and the next frame's mask follows it (the searched mask moved).
+  const bool reacquired = result.mask_source == MaskSource::kSearched &&
+                          result.map_emission_confidence >= options_.reacquire_confidence;
   unsupported_mask_frames_ =
-      result.visible && result.mask_reliable ? 0 : unsupported_mask_frames_ + 1;
+      result.visible && (result.mask_reliable || reacquired) ? 0 : unsupported_mask_frames_ + 1;
   if (options_.predict_missing_masks &&
       (result.mask_source == MaskSource::kGiven ||
        (result.mask_source == MaskSource::kPredicted && result.mask_reliable && result.visible))) {
-    mask_predictor_.Observe(state.frame.bgr, state.mask, result.mask_source == MaskSource::kGiven);
+    mask_predictor_.Observe(state.frame, state.mask, result.mask_source == MaskSource::kGiven);
   }
 }
 

@@ -105,6 +105,9 @@ struct TrackerOptions {
   // posterior (MaskPredictor); false treats it as "object not visible".
   bool predict_missing_masks = true;
   MaskPredictorOptions mask;
+  // A searched mask (MaskSource::kSearched) whose MAP pose has at least this emission
+  // confidence re-acquires the object: the next frame's mask follows it as after a reliable one.
+  double reacquire_confidence = 0.5;
   TrackRefineOptions refine;
   // Which pool each frame runs (issue 13): full_pool_every = 1 runs the full pool every frame.
   PoolScheduleOptions pool;
@@ -272,6 +275,7 @@ class Tracker {
   Sim3d LastPoseMoved(const FrameInput& frame, const Sim3d& world_motion) const;
   // The silhouette of the last MAP pose moved by `motion`, checked against the image.
   MaskPrediction PredictMask(const FrameInput& frame, const RelativeMotionReport& motion) const;
+  cv::Mat MovedPreviousMask(const FrameInput& frame, const Sim3d& cam_from_obj) const;
   // RefinePose of `start` against this frame (mask only when `mask_usable`).
   RefineResult RefineAgainst(const FrameInput& frame, const cv::Mat& mask, bool mask_usable,
                              const Sim3d& start, const std::optional<Sim3d>& temporal) const;
