@@ -300,6 +300,12 @@ TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
   EXPECT_LT(TranslationDistance(best, truth), 0.003);
   EXPECT_LE(RotationDistance(best, truth),
             RotationDistance(plain.candidates[plain.best].cam_from_obj, truth));
+  // A mask the tracker predicted and did not find reliable: no mode is refined against it.
+  options.refine_modes = 8;
+  const FrameEstimate unreliable = FrameEstimator(options, object_, bank_)
+                                       .Estimate(frame, descriptors, pool, std::nullopt, {},
+                                                 PoolKind::kReduced, /*mask_reliable=*/false);
+  EXPECT_EQ(unreliable.diagnostics.modes_refined, 0);
   // The best row is a refined pose (none of the unrefined rows), scored at that pose.
   for (const PoseCandidate& c : plain.candidates)
     EXPECT_NE(c.cam_from_obj.ToMatrix(), best.ToMatrix());

@@ -549,7 +549,8 @@ void DiagnoseSelected(const FrameContext& ctx, const Row& selected, double best_
 FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescriptors& descriptors,
                                        const std::vector<Sim3d>& propagated,
                                        std::optional<double> scale_hint,
-                                       const Eigen::MatrixXf& memory, PoolKind pool_kind) const {
+                                       const Eigen::MatrixXf& memory, PoolKind pool_kind,
+                                       bool mask_reliable) const {
   FrameEstimate out;
   FrameDiagnostics& diag = out.diagnostics;
   Rng rng(options_.seed, static_cast<uint64_t>(frame.frame_index), "frame-estimator");
@@ -606,7 +607,7 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
   if (rows.empty()) return out;
   const RankDedup dedup = Timed(diag.ms_dedup, [&] { return DedupByRank(ctx, rows); });
   Timed(diag.ms_refine, [&] { RefineLeading(ctx, dedup.chosen, rows); });
-  if (options_.refine_modes > 0 && options_.mode_refine.iterations > 0) {
+  if (mask_reliable && options_.refine_modes > 0 && options_.mode_refine.iterations > 0) {
     Timed(diag.ms_refine_modes, [&] { RefineModes(ctx, dedup.chosen, rows, diag); });
   }
   Timed(diag.ms_evidence, [&] {

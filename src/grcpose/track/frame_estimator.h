@@ -105,11 +105,13 @@ class FrameEstimator {
   // `scale_hint` the current scale estimate (generated meshes), `memory` the surface memory
   // (N_o x C rows, may be empty). PoolKind::kReduced (track/pool_schedule.h) skips retrieval and
   // the geometric proposals: the pool is H_prop alone, scored and refined as usual.
+  // `mask_reliable` false (a mask the tracker predicted and did not find reliable) skips
+  // RefineModes: refined against such a mask, the modes would follow its errors.
   FrameEstimate Estimate(const FrameInput& frame, const DenseDescriptors& descriptors,
                          const std::vector<Sim3d>& propagated = {},
                          std::optional<double> scale_hint = std::nullopt,
-                         const Eigen::MatrixXf& memory = {},
-                         PoolKind pool_kind = PoolKind::kFull) const;
+                         const Eigen::MatrixXf& memory = {}, PoolKind pool_kind = PoolKind::kFull,
+                         bool mask_reliable = true) const;
 
   // Object points that own a surface-memory slot (slot_of_point[i] >= 0) emit memory tokens.
   void SetMemorySlots(std::vector<int> slot_of_point) { slot_of_point_ = std::move(slot_of_point); }

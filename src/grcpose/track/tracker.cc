@@ -596,8 +596,13 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
   result.pool = propagated.empty() || !last_pose_ || !previous_.valid
                     ? PoolKind::kFull
                     : ChoosePool(options_.pool, pool_state_, result.motion.edge.Valid());
+  // Mode refinement against a given or reliably predicted mask only (measured on medium 7 / hard
+  // 11 with the first mask only: AR 86.2 / 49.3; every predicted mask: 84.9 / 45.2; given
+  // masks only: 87.7 / 43.8).
+  const bool mask_reliable = result.mask_source == MaskSource::kGiven ||
+                             (result.mask_source == MaskSource::kPredicted && result.mask_reliable);
   FrameEstimate estimate = estimator_.Estimate(frame, state.descriptors, propagated,
-                                               scale_estimate_, memory, result.pool);
+                                               scale_estimate_, memory, result.pool, mask_reliable);
   if (result.pool == PoolKind::kReduced) {
     // The prediction: the last output moved by dG.
     const Sim3d predicted = LastPoseMoved(frame, state.motion);
@@ -609,7 +614,7 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
       result.pool = PoolKind::kFull;
       result.pool_fallback = true;
       estimate = estimator_.Estimate(frame, state.descriptors, propagated, scale_estimate_, memory,
-                                     PoolKind::kFull);
+                                     PoolKind::kFull, mask_reliable);
     }
   }
   result.ms_frame = MsSince(t0);
