@@ -54,10 +54,9 @@ Sequence MakeSequence(Rng& rng, int num_frames) {
       edge.translation = motion.translation + RandomUnitVector(rng) * 0.002;
       edge.quality = 0.8;
     }
-    std::vector<Sim3d> frame = {Perturbed(truth, rng, 0.01, 0.001),
-                                Perturbed(truth * flip, rng, 0.01, 0.001),
-                                Rigid(testing::RandomRotation(rng), truth.translation +
-                                                                        RandomUnitVector(rng) * 0.1)};
+    std::vector<Sim3d> frame = {
+        Perturbed(truth, rng, 0.01, 0.001), Perturbed(truth * flip, rng, 0.01, 0.001),
+        Rigid(testing::RandomRotation(rng), truth.translation + RandomUnitVector(rng) * 0.1)};
     std::vector<int> order = {0, 1, 2};
     std::shuffle(order.begin(), order.end(), rng);
     std::vector<Sim3d> shuffled(3);
@@ -127,8 +126,8 @@ TEST(TransitionCost, MatchesEquationA4) {
   Sim3d rotated = cur;
   rotated.rotation = motion.rotation * So3Exp(Vec3(0.1, 0, 0)) * prev.rotation;
   // Same dt = t_h - dR t_i as the edge, so only dR differs (by 0.1 rad).
-  rotated.translation = motion.translation +
-                        rotated.rotation * prev.rotation.transpose() * prev.translation;
+  rotated.translation =
+      motion.translation + rotated.rotation * prev.rotation.transpose() * prev.translation;
   EXPECT_NEAR(TransitionCost(prev, rotated, edge, d_o), 0.01, 1e-9);
   // Translation off by 2 d_o: 0.02 x 4; off by 10 d_o: capped at 0.02 x 9.
   Sim3d shifted = cur;
@@ -152,6 +151,14 @@ TemporalFilterOptions PaperKernel() {
   TemporalFilterOptions options;
   options.leak_nats = std::numeric_limits<double>::infinity();
   options.jump_probability = 0.0;
+  options.unknown_motion_sigma_r = 0.0;
+  return options;
+}
+
+// The default kernel with eq. A4's gate: an invalid edge cuts the chain.
+TemporalFilterOptions ClosedGate() {
+  TemporalFilterOptions options;
+  options.unknown_motion_sigma_r = 0.0;
   return options;
 }
 
@@ -173,7 +180,7 @@ TEST(TemporalFilter, CausalPosteriorStaysOnTrueTrackWhileFramewiseArgmaxFlips) {
   const Sequence seq = MakeSequence(rng, num_frames);
   const std::set<int> bad_frames = {4, 9, 13};
   TemporalFilter filter;
-  TemporalFilter no_transport;
+  TemporalFilter no_transport(ClosedGate());
   int framewise_flips = 0, closed_flips = 0;
   for (int t = 0; t < num_frames; ++t) {
     const bool bad = bad_frames.count(t) > 0;
@@ -221,10 +228,10 @@ TEST(TemporalFilter, SmoothingFixesAnEarlyMistake) {
   for (int h = 0; h < 3; ++h) EXPECT_NEAR(smoothed.back()[h], causal.back()[h], 1e-9);
 }
 
-TEST(TemporalFilter, InvalidEdgeClosesTransport) {
+TEST(TemporalFilter, InvalidEdgeClosesTransportWithThePapersGate) {
   Rng rng(TestSeed());
   const Sequence seq = MakeSequence(rng, 3);
-  TemporalFilter filter;
+  TemporalFilter filter(ClosedGate());
   filter.Step(SliceOf(seq, 0, 2.0, 0.0, 0.0));
   FrameSlice slice = SliceOf(seq, 1, 0.1, 0.4, -0.2);
   slice.edge_from_prev.quality = 0.099;
@@ -237,12 +244,48 @@ TEST(TemporalFilter, InvalidEdgeClosesTransport) {
   expected = LogSoftmax(expected);
   for (int h = 0; h < 3; ++h) EXPECT_NEAR(log_q[h], expected[h], 1e-12);
   // A valid edge at the same frame differs (the previous posterior matters).
-  TemporalFilter open_filter;
+  TemporalFilter open_filter(ClosedGate());
   open_filter.Step(SliceOf(seq, 0, 2.0, 0.0, 0.0));
   slice.edge_from_prev.quality = 0.1;
   const std::vector<double> open = open_filter.Step(slice);
   EXPECT_TRUE(open_filter.LastTransportOpen());
   EXPECT_GT(std::abs(open[seq.true_index[1]] - log_q[seq.true_index[1]]), 0.5);
+}
+
+// Default kernel: a frame whose motion could not be estimated keeps the previous mode (the
+// flipped pose, 90 deg away, gets only the jump mass), where eq. A4's closed gate hands the frame
+// to its emission, which favours the flip.
+TEST(TemporalFilter, UnknownMotionKeepsTheModeAcrossAnInvalidEdge) {
+  Rng rng(TestSeed());
+  const Sequence seq = MakeSequence(rng, 3);
+  TemporalFilter open_filter, closed_filter(ClosedGate());
+  open_filter.Step(SliceOf(seq, 0, 2.0, 0.0, 0.0));
+  closed_filter.Step(SliceOf(seq, 0, 2.0, 0.0, 0.0));
+  FrameSlice slice = SliceOf(seq, 1, 0.0, 1.5, -0.5);
+  slice.edge_from_prev.quality = 0.05;                          // invalid
+  slice.edge_from_prev.rotation = So3Exp(Vec3(0.4, 0.0, 0.0));  // ignored: motion unknown
+  const std::vector<double> open = open_filter.Step(slice);
+  const std::vector<double> closed = closed_filter.Step(slice);
+  EXPECT_TRUE(open_filter.LastTransportOpen());
+  EXPECT_FALSE(closed_filter.LastTransportOpen());
+  EXPECT_EQ(MapIndex(open), seq.true_index[1]);
+  EXPECT_EQ(MapIndex(closed), seq.wrong_index[1]);
+  // The kernel assumes no motion with the widened noise, whatever the invalid edge says.
+  const TemporalFilterOptions options;
+  EXPECT_TRUE(TransportOpen(slice.edge_from_prev, options));
+  EXPECT_FALSE(TransportOpen(slice.edge_from_prev, ClosedGate()));
+  EXPECT_DOUBLE_EQ(KernelSigmaR(slice.edge_from_prev, 0.1, options), 0.35);
+  EXPECT_DOUBLE_EQ(KernelSigmaR(seq.edges[1], 0.1, options), 0.1);
+  EXPECT_TRUE(KernelEdge(slice.edge_from_prev, options).rotation.isIdentity());
+  EXPECT_FALSE(KernelEdge(slice.edge_from_prev, ClosedGate()).rotation.isIdentity());
+  MotionEdge no_motion;
+  no_motion.quality = 1.0;
+  const Eigen::MatrixXd expected =
+      TransitionLogKernel(seq.poses[0], seq.poses[1], no_motion, 0.35, seq.diameter, options);
+  EXPECT_LT((open_filter.LastLogKernel() - expected).norm(), 1e-12);
+  TemporalFilterOptions bad;
+  bad.unknown_motion_sigma_r = -0.1;
+  EXPECT_FALSE(bad.Validate().empty());
 }
 
 TEST(TemporalFilter, FirstFrameUsesOnlyEmissionAndFloorsAreEnforced) {
@@ -272,8 +315,7 @@ TEST(TemporalFilter, FirstFrameUsesOnlyEmissionAndFloorsAreEnforced) {
   for (size_t k = 0; k < floored.size(); ++k) diff += std::abs(looser[k] - floored[k]);
   EXPECT_GT(diff, 1e-3);
   // First frame: exactly softmax(o e / tau) with tau floored to 0.05.
-  const std::vector<double> expected =
-      LogSoftmax({0.3 / 0.05, 0.1 / 0.05, -0.4 / 0.05});
+  const std::vector<double> expected = LogSoftmax({0.3 / 0.05, 0.1 / 0.05, -0.4 / 0.05});
   const Sequence& s = seq;
   EXPECT_NEAR(floored[3 + s.true_index[0]], expected[0], 1e-12);
   EXPECT_NEAR(floored[3 + s.wrong_index[0]], expected[1], 1e-12);
@@ -291,8 +333,8 @@ TEST(TransitionLogKernel, LeakAndJumpBoundWhatAnInconsistentSuccessorReceives) {
   Rng rng(TestSeed());
   const Sequence seq = MakeSequence(rng, 3);
   TemporalFilterOptions options;  // defaults: leak 4 nats, jump 0.01
-  const Eigen::MatrixXd log_p = TransitionLogKernel(seq.poses[0], seq.poses[1], seq.edges[1], 0.1,
-                                                    seq.diameter, options);
+  const Eigen::MatrixXd log_p =
+      TransitionLogKernel(seq.poses[0], seq.poses[1], seq.edges[1], 0.1, seq.diameter, options);
   const double jump_floor = options.jump_probability / 3;
   for (int i = 0; i < 3; ++i) {
     EXPECT_LE(log_p.row(i).array().exp().sum(), 1.0 + 1e-12);
@@ -304,15 +346,16 @@ TEST(TransitionLogKernel, LeakAndJumpBoundWhatAnInconsistentSuccessorReceives) {
   // the mass; with the leak it takes e^-4 / (e^-4 + e^-(0.52/0.1)^2)... i.e. almost nothing but
   // the jump floor.
   const std::vector<Sim3d> prev = {seq.poses[0][seq.true_index[0]]};
-  Sim3d far = seq.edges[1].Valid() ? Sim3d{seq.edges[1].rotation, seq.edges[1].translation, 1.0} *
-                                         prev[0]
-                                   : prev[0];
+  Sim3d far = seq.edges[1].Valid()
+                  ? Sim3d{seq.edges[1].rotation, seq.edges[1].translation, 1.0} * prev[0]
+                  : prev[0];
   far.rotation = So3Exp(Vec3(0, 0, 30 * M_PI / 180)) * far.rotation;
   EXPECT_NEAR(std::exp(TransitionLogKernel(prev, {far}, seq.edges[1], 0.1, seq.diameter,
                                            PaperKernel())(0, 0)),
               1.0, 1e-12);
-  EXPECT_LT(std::exp(TransitionLogKernel(prev, {far}, seq.edges[1], 0.1, seq.diameter, options)(0, 0)),
-            0.05);
+  EXPECT_LT(
+      std::exp(TransitionLogKernel(prev, {far}, seq.edges[1], 0.1, seq.diameter, options)(0, 0)),
+      0.05);
 }
 
 // An edge lifted from the previous estimate (RGB only) mixes in lifted_edge_jump_factor times
@@ -332,11 +375,12 @@ TEST(TransitionLogKernel, EdgesLiftedFromTheEstimateJumpMoreReadily) {
   EXPECT_LT((log_lifted - log_expected).cwiseAbs().maxCoeff(), 1e-12);
   for (int h = 0; h < 3; ++h) EXPECT_GE(std::exp(log_lifted(0, h)), 0.05 / 3 * (1 - 1e-9));
   const TemporalFilterOptions paper = PaperKernel();
-  EXPECT_LT((TransitionLogKernel(seq.poses[0], seq.poses[1], lifted, 0.1, seq.diameter, paper) -
-             TransitionLogKernel(seq.poses[0], seq.poses[1], seq.edges[1], 0.1, seq.diameter, paper))
-                .cwiseAbs()
-                .maxCoeff(),
-            0.0 + 1e-15);
+  EXPECT_LT(
+      (TransitionLogKernel(seq.poses[0], seq.poses[1], lifted, 0.1, seq.diameter, paper) -
+       TransitionLogKernel(seq.poses[0], seq.poses[1], seq.edges[1], 0.1, seq.diameter, paper))
+          .cwiseAbs()
+          .maxCoeff(),
+      0.0 + 1e-15);
   TemporalFilterOptions bad;
   bad.lifted_edge_jump_factor = 0.5;
   EXPECT_FALSE(bad.Validate().empty());
@@ -471,8 +515,9 @@ TEST(ForwardBackwardAndViterbi, MatchBruteForceOnTinyBank) {
   const std::vector<int> sizes = {2, 3, 2, 3};
   const Sim3d base = RandomSim3(rng, 0.5, 1.0, 1.0);
   CandidateBank bank;
-  TemporalFilterOptions options;
-  for (int trial = 0; trial < 3; ++trial) {
+  for (int trial = 0; trial < 4; ++trial) {
+    // Trial 1 cuts the chain at an invalid edge (eq. A4's gate); trial 3 carries it across.
+    const TemporalFilterOptions options = trial == 1 ? ClosedGate() : TemporalFilterOptions{};
     bank.Clear();
     for (size_t t = 0; t < sizes.size(); ++t) {
       FrameSlice slice;
@@ -482,7 +527,7 @@ TEST(ForwardBackwardAndViterbi, MatchBruteForceOnTinyBank) {
       }
       slice.edge_from_prev.rotation = RotationOfAngle(rng, 0.1);
       slice.edge_from_prev.translation = RandomUnitVector(rng) * 0.02;
-      slice.edge_from_prev.quality = (trial == 1 && t == 2) ? 0.0 : 0.9;  // one cut in trial 1
+      slice.edge_from_prev.quality = (trial % 2 == 1 && t == 2) ? 0.0 : 0.9;
       slice.sigma_r = 0.3;
       slice.tau = rng.Uniform(0.3, 1.5);
       slice.observability = rng.Uniform(0.5, 1.0);
@@ -510,7 +555,8 @@ TEST(ForwardBackwardAndViterbi, MatchBruteForceOnTinyBank) {
             for (size_t t = 0; t < sizes.size(); ++t) {
               const FrameSlice& s = bank[t];
               score += s.observability * s.emission[p[t]] / s.tau;
-              if (t > 0 && s.edge_from_prev.Valid()) score += kernels[t](p[t - 1], p[t]);
+              if (t > 0 && TransportOpen(s.edge_from_prev, options))
+                score += kernels[t](p[t - 1], p[t]);
             }
             if (score > best) {
               best = score;

@@ -99,6 +99,11 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
                   "Jump probability factor after a motion edge lifted from the previous "
                   "estimate (RGB only; capped at 0.5)")
       ->capture_default_str();
+  cmd->add_option("--unknown-motion-sigma", options.tracker.filter.unknown_motion_sigma_r,
+                  "Rotation noise (radians) of the kernel across a frame whose motion could not "
+                  "be estimated, with no motion assumed (0 = the paper's closed gate: such a "
+                  "frame uses its emission only)")
+      ->capture_default_str();
   cmd->add_option("--tau", options.tracker.filter.default_tau, "Emission temperature tau")
       ->capture_default_str();
   PoolScheduleOptions& pool = options.tracker.pool;

@@ -78,20 +78,21 @@ void FillFrameInputs(const FrameSlice& s, const TemporalFilterOptions& f, int t,
   }
   p.observability[t] = std::isfinite(s.observability) ? std::clamp(s.observability, 0.0, 1.0) : 0.0;
   p.tau[t] = Effective(s.tau, f.default_tau, f.tau_floor);
-  p.sigma_r[t] = Effective(s.sigma_r, f.default_sigma_r, f.sigma_r_floor);
+  p.sigma_r[t] = KernelSigmaR(s.edge_from_prev, s.sigma_r, f);
 }
 
 void FillTransport(const FrameSlice& prev, const FrameSlice& cur, const TemporalFilterOptions& f,
                    int t, int max_k, AdapterProblem& p) {
-  p.transport_open[t] = prev.size() > 0 && cur.size() > 0 && cur.edge_from_prev.Valid();
+  p.transport_open[t] = prev.size() > 0 && cur.size() > 0 && TransportOpen(cur.edge_from_prev, f);
   const double eps = JumpProbability(cur.edge_from_prev, f);
   p.log_stay[t] = eps < 1 ? std::log1p(-eps) : kMasked;
   p.log_jump[t] = eps > 0 && cur.size() > 0 ? std::log(eps / double(cur.size())) : kMasked;
   const size_t base = static_cast<size_t>(t) * max_k * max_k;
+  const MotionEdge edge = KernelEdge(cur.edge_from_prev, f);
   for (size_t i = 0; i < prev.size(); ++i) {
     for (size_t h = 0; h < cur.size(); ++h) {
       p.cost[base + i * max_k + h] = TransitionCost(prev.world_from_obj[i], cur.world_from_obj[h],
-                                                    cur.edge_from_prev, cur.object_diameter_m, f);
+                                                    edge, cur.object_diameter_m, f);
     }
   }
 }

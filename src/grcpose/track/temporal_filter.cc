@@ -94,6 +94,9 @@ std::string TemporalFilterOptions::Validate() const {
   if (!(lifted_edge_jump_factor >= 1) || !std::isfinite(lifted_edge_jump_factor)) {
     return "lifted_edge_jump_factor must be finite and >= 1";
   }
+  if (!std::isfinite(unknown_motion_sigma_r) || unknown_motion_sigma_r < 0) {
+    return "unknown_motion_sigma_r must be finite and >= 0 (0 closes the gate as in eq. A4)";
+  }
   return {};
 }
 
@@ -147,6 +150,24 @@ std::vector<double> LogSoftmax(std::vector<double> logits) {
   return logits;
 }
 
+bool TransportOpen(const MotionEdge& edge, const TemporalFilterOptions& options) {
+  return edge.Valid() || options.unknown_motion_sigma_r > 0;
+}
+
+MotionEdge KernelEdge(const MotionEdge& edge, const TemporalFilterOptions& options) {
+  MotionEdge used = edge;
+  if (!edge.Valid() && options.unknown_motion_sigma_r > 0) {  // motion unknown: none assumed
+    used.rotation = Mat3::Identity();
+    used.translation = Vec3::Zero();
+  }
+  return used;
+}
+
+double KernelSigmaR(const MotionEdge& edge, double sigma_r, const TemporalFilterOptions& options) {
+  const double sigma = EffectiveValue(sigma_r, options.default_sigma_r, options.sigma_r_floor);
+  return edge.Valid() ? sigma : std::max(sigma, options.unknown_motion_sigma_r);
+}
+
 double TransitionCost(const Sim3d& prev_world_from_obj, const Sim3d& cur_world_from_obj,
                       const MotionEdge& edge, double object_diameter_m,
                       const TemporalFilterOptions& options) {
@@ -178,12 +199,13 @@ Eigen::MatrixXd TransitionLogKernel(const std::vector<Sim3d>& prev_world_from_ob
   const int kc = static_cast<int>(cur_world_from_obj.size());
   Eigen::MatrixXd log_kernel(kp, kc);
   if (kp == 0 || kc == 0) return log_kernel;
-  const double sigma = EffectiveValue(sigma_r, options.default_sigma_r, options.sigma_r_floor);
+  const double sigma = KernelSigmaR(edge, sigma_r, options);
+  const MotionEdge used = KernelEdge(edge, options);
   const double inv_var = 1.0 / (sigma * sigma);
   std::vector<double> row(static_cast<size_t>(kc));
   for (int i = 0; i < kp; ++i) {
     for (int h = 0; h < kc; ++h) {
-      row[h] = -TransitionCost(prev_world_from_obj[i], cur_world_from_obj[h], edge,
+      row[h] = -TransitionCost(prev_world_from_obj[i], cur_world_from_obj[h], used,
                                object_diameter_m, options) *
                inv_var;
     }
@@ -211,7 +233,7 @@ Eigen::MatrixXd TransitionLogKernel(const std::vector<Sim3d>& prev_world_from_ob
 }
 
 Eigen::MatrixXd TransportWeights(const std::vector<double>& prev_log_q,
-                                 const Eigen::MatrixXd& log_kernel, bool edge_valid) {
+                                 const Eigen::MatrixXd& log_kernel, bool transport_open) {
   const int kp = static_cast<int>(prev_log_q.size());
   const int kc = static_cast<int>(log_kernel.cols());
   if (kp == 0 || kc == 0 || log_kernel.rows() != kp) return Eigen::MatrixXd(0, 0);
@@ -219,7 +241,7 @@ Eigen::MatrixXd TransportWeights(const std::vector<double>& prev_log_q,
   std::vector<double> log_w(static_cast<size_t>(kp));
   for (int h = 0; h < kc; ++h) {
     for (int i = 0; i < kp; ++i) {
-      log_w[i] = edge_valid ? prev_log_q[i] + log_kernel(i, h) : prev_log_q[i];
+      log_w[i] = transport_open ? prev_log_q[i] + log_kernel(i, h) : prev_log_q[i];
     }
     const std::vector<double> normalised = LogSoftmax(log_w);
     for (int i = 0; i < kp; ++i) weights(h, i) = std::exp(normalised[i]);
@@ -278,9 +300,9 @@ std::vector<double> TemporalFilter::Step(const FrameSlice& slice) {
     last_log_kernel_ =
         TransitionLogKernel(prev_world_from_obj_, slice.world_from_obj, slice.edge_from_prev,
                             slice.sigma_r, slice.object_diameter_m, options_);
-    const bool valid = slice.edge_from_prev.Valid();
-    last_transport_weights_ = TransportWeights(prev_log_q_, last_log_kernel_, valid);
-    if (valid) {
+    const bool open = TransportOpen(slice.edge_from_prev, options_);
+    last_transport_weights_ = TransportWeights(prev_log_q_, last_log_kernel_, open);
+    if (open) {
       last_transport_open_ = true;
       std::vector<double> terms(prev_log_q_.size());
       for (size_t h = 0; h < slice.size(); ++h) {
@@ -307,7 +329,7 @@ Eigen::MatrixXd TemporalFilter::TransportWeightsTo(const std::vector<Sim3d>& wor
   }
   const Eigen::MatrixXd log_kernel = TransitionLogKernel(prev_world_from_obj_, world_from_obj, edge,
                                                          sigma_r, object_diameter_m, options_);
-  return TransportWeights(prev_log_q_, log_kernel, edge.Valid());
+  return TransportWeights(prev_log_q_, log_kernel, TransportOpen(edge, options_));
 }
 
 std::vector<std::vector<double>> ForwardBackward(const CandidateBank& bank,
@@ -322,7 +344,7 @@ std::vector<std::vector<double>> ForwardBackward(const CandidateBank& bank,
     unary[t] = UnaryTerm(cur, options);
     if (cur.size() == 0) continue;
     std::vector<double> logits = unary[t];
-    if (t > 0 && bank[t - 1].size() > 0 && cur.edge_from_prev.Valid()) {
+    if (t > 0 && bank[t - 1].size() > 0 && TransportOpen(cur.edge_from_prev, options)) {
       kernels[t] = options.transport_gain * SliceKernel(bank[t - 1], cur, options);
       std::vector<double> terms(bank[t - 1].size());
       for (size_t h = 0; h < cur.size(); ++h) {
@@ -374,7 +396,7 @@ std::vector<int> Viterbi(const CandidateBank& bank, const TemporalFilterOptions&
     const FrameSlice& cur = bank[t];
     if (cur.size() == 0) continue;
     std::vector<double> score = UnaryTerm(cur, options);
-    if (t > 0 && bank[t - 1].size() > 0 && cur.edge_from_prev.Valid()) {
+    if (t > 0 && bank[t - 1].size() > 0 && TransportOpen(cur.edge_from_prev, options)) {
       const Eigen::MatrixXd kernel =
           options.transport_gain * SliceKernel(bank[t - 1], cur, options);
       backpointer[t].assign(cur.size(), 0);

@@ -62,6 +62,14 @@ struct TemporalFilterOptions {
   // 21.7 -> 22.8, framewise 22.3); RGB-D edges are unaffected, and jump_probability = 0 still
   // gives the paper's kernel.
   double lifted_edge_jump_factor = 5.0;
+  // Third departure: a frame whose motion could not be estimated (an invalid edge: too few
+  // matches, typically under heavy occlusion) is not cut from the chain as in eq. A4 (v_t = 0,
+  // emission only), which hands the posterior to whatever the partial view favours; motion is
+  // then unknown, not absent: the kernel transports with the identity motion and a rotation
+  // noise of at least this (0.35 rad, ~20 deg; the translation term widens with it), so a mode
+  // keeps its identity (a 180 deg flip still costs ~80 nats) while the object may move.
+  // 0 gives the paper's closed gate.
+  double unknown_motion_sigma_r = 0.35;
   std::string Validate() const;  // empty when valid
 };
 
@@ -108,8 +116,8 @@ class CandidateBank {
 };
 
 // The transition log-kernel log P_t(h | i) between the candidates of the previous frame (rows
-// i, K_{t-1}) and of the current frame (columns h, K_t) for a given motion edge (its rotation
-// and translation are used whatever its quality), rotation noise sigma_r (floored) and object
+// i, K_{t-1}) and of the current frame (columns h, K_t) for a given motion edge (an invalid
+// one as the identity), rotation noise KernelSigmaR(edge, sigma_r) and object
 // diameter d_o. Each row is a log-softmax over h plus the leak state (options.leak_nats),
 // mixed with the uniform jump (options.jump_probability); with leak_nats = inf and
 // jump_probability = 0 (the paper's kernel) rows sum to 1. Non-finite poses get the maximal cost.
@@ -118,6 +126,17 @@ Eigen::MatrixXd TransitionLogKernel(const std::vector<Sim3d>& prev_world_from_ob
                                     const MotionEdge& edge, double sigma_r,
                                     double object_diameter_m,
                                     const TemporalFilterOptions& options = {});
+
+// Whether frame t's kernel carries the previous posterior forward: a valid edge, or an invalid
+// one while options.unknown_motion_sigma_r > 0.
+bool TransportOpen(const MotionEdge& edge, const TemporalFilterOptions& options = {});
+// The motion the kernel assumes for `edge`: the edge itself, or the identity for an invalid one
+// while the transport stays open.
+MotionEdge KernelEdge(const MotionEdge& edge, const TemporalFilterOptions& options = {});
+// The rotation noise the kernel uses for `edge`: sigma_r (or the default), floored, and at least
+// options.unknown_motion_sigma_r when the edge is invalid.
+double KernelSigmaR(const MotionEdge& edge, double sigma_r,
+                    const TemporalFilterOptions& options = {});
 
 // Transition cost C_t(i, h) of eq. A4 for one pair (before division by sigma_R^2).
 double TransitionCost(const Sim3d& prev_world_from_obj, const Sim3d& cur_world_from_obj,
@@ -128,10 +147,11 @@ double TransitionCost(const Sim3d& prev_world_from_obj, const Sim3d& cur_world_f
 // state from frame t-1 to frame t (paper eq. 5: "transported across pose candidates using
 // filtering posteriors q_{t-1}"): the backward responsibility
 //   w(i -> h) = q_{t-1}(i) P(h|i) / sum_i' q_{t-1}(i') P(h|i')
-// for a valid edge; with an invalid edge the kernel carries no information and every h
-// inherits the posterior, w(i -> h) = q_{t-1}(i). Empty when either set is empty.
+// while the transport is open (TransportOpen); when it is closed the kernel carries no
+// information and every h inherits the posterior, w(i -> h) = q_{t-1}(i). Empty when either set
+// is empty.
 Eigen::MatrixXd TransportWeights(const std::vector<double>& prev_log_q,
-                                 const Eigen::MatrixXd& log_kernel, bool edge_valid);
+                                 const Eigen::MatrixXd& log_kernel, bool transport_open);
 
 // Causal filter: Step() consumes one frame and returns log q_t; it keeps only the previous
 // frame's poses and posterior.
