@@ -311,6 +311,37 @@ TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
     EXPECT_NE(c.cam_from_obj.ToMatrix(), best.ToMatrix());
 }
 
+// H_prop's leading pose (pool rank 0) is refined as one more mode when the modes leave it out,
+// and only once when it is a mode itself.
+TEST_F(FrameEstimatorTest, TheTracksOwnHypothesisIsRefinedAsAMode) {
+  const FrameInput frame =
+      testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0, DepthKind::kMeasured);
+  const DenseDescriptors descriptors = extractor_.Extract(frame.bgr, frame.mask, 0);
+  const Sim3d truth = TruePoseInObjectFrame();
+  Rng rng(5);
+  Sim3d near = truth, wrong = truth;
+  near.rotation = truth.rotation * testing::RotationOfAngle(rng, 5 * M_PI / 180);
+  wrong.rotation = truth.rotation * testing::RotationOfAngle(rng, 60 * M_PI / 180);
+  FrameEstimatorOptions options;
+  options.refine_top = 0;
+  options.refine_modes = 1;  // the near pose leads
+  auto estimate = [&](const std::vector<Sim3d>& propagated, bool prior_mode) {
+    options.refine_prior_mode = prior_mode;
+    return FrameEstimator(options, object_, bank_)
+        .Estimate(frame, descriptors, propagated, std::nullopt, {}, PoolKind::kReduced);
+  };
+  const FrameEstimate with_prior = estimate({wrong, near}, true);
+  const FrameEstimate without = estimate({wrong, near}, false);
+  EXPECT_EQ(without.diagnostics.modes_refined, 1);
+  EXPECT_EQ(with_prior.diagnostics.modes_refined, 2);
+  // The best row is still the refined near pose.
+  ASSERT_GE(with_prior.best, 0);
+  EXPECT_LT(
+      RotationDistance(with_prior.candidates[with_prior.best].cam_from_obj, truth) * 180 / M_PI,
+      2.0);
+  EXPECT_EQ(estimate({near, wrong}, true).diagnostics.modes_refined, 1);
+}
+
 TEST_F(FrameEstimatorTest, EmptyMaskIsAResultNotAnError) {
   FrameInput frame =
       testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0, DepthKind::kMeasured);

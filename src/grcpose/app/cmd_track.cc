@@ -155,6 +155,10 @@ void AddRefineOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& cho
                   "Leading distinct poses of each frame refined densely and scored again before "
                   "the filter (0 = none)")
       ->capture_default_str();
+  cmd->add_option("--refine-prior-mode", options.tracker.frame.refine_prior_mode,
+                  "Refine H_prop's leading pose (the track's MAP moved by dG) as one more mode "
+                  "(true/false)")
+      ->capture_default_str();
   cmd->add_option(
          "--refine-propagated", options.tracker.refine.propagated,
          "Leading H_prop candidates refined against the new frame before the pool (0 = none)")

@@ -432,9 +432,15 @@ void RefineModes(const FrameContext& ctx, const std::vector<int>& chosen, std::v
     residuals.push_back(rows[c].residuals);
     poses.push_back(rows[c].candidate.cam_from_obj);
   }
-  const std::vector<int> modes = NonMaxSuppressPoses(
+  std::vector<int> modes = NonMaxSuppressPoses(
       poses, ctx.scorer.Combine(residuals), ctx.options.nms_rotation_rad,
       ctx.options.nms_translation_rel, ctx.diameter_m, ctx.options.refine_modes);
+  // H_prop's leading pose (pool rank 0: the tracker's MAP moved by dG) is refined too, so that
+  // the filter weighs the track's own hypothesis against the frame's modes on equal terms.
+  if (ctx.options.refine_prior_mode && diag.num_propagated > 0 && !chosen.empty() &&
+      rows[chosen[0]].rank == 0 && std::find(modes.begin(), modes.end(), 0) == modes.end()) {
+    modes.push_back(0);
+  }
   RefineInput in;
   in.camera = ctx.frame.camera;
   in.mask = ctx.obs.mask;

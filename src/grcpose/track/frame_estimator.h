@@ -50,6 +50,10 @@ struct FrameEstimatorOptions {
   // among precise poses (a mode near the truth but a few degrees off loses to a wrong mode that
   // fits better where it is). 0 = off.
   int refine_modes = 4;
+  // The row of H_prop's leading pose (the tracker's MAP moved by dG) is refined as one more
+  // mode when it is not among them: unrefined, the track's own hypothesis loses to refined
+  // wrong modes of about the same fit (the handle-less views of a mug).
+  bool refine_prior_mode = true;
   RefineOptions mode_refine;
   // Workers over the pool's parents (matcher, solver, emission); results do not depend on it.
   int num_threads = 1;
