@@ -80,6 +80,9 @@ void AddOutputOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& cho
 void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& choices) {
   cmd->add_option("--top-k", choices.top_k,
                   "Candidates kept per frame (default 64 generated mesh, 128 metric CAD)");
+  cmd->add_option("--render-faces", options.tracker.frame.max_render_faces,
+                  "Faces of the simplified mesh that emission renders and mode refinement fits")
+      ->capture_default_str();
   cmd->add_flag(
       "--no-memory", [&options](int64_t) { options.tracker.use_memory = false; },
       "Ablation: no posterior-gated surface memory");

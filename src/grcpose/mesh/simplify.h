@@ -1,8 +1,9 @@
 #pragma once
 
-// Mesh simplification by vertex clustering, for render-and-compare at low resolution: the
-// emission renders every candidate into a ~96 px region of interest, where a 20k-face CAD model
-// and a 2k-face proxy give the same silhouette and depth to a fraction of a pixel.
+// Mesh simplification by vertex clustering, for render-and-compare at low resolution (the
+// emission renders every candidate into a ~96 px region of interest). It is faithful only at
+// budgets near the mesh's own size: clustered from 22k to 1.2k faces, a mug's silhouette shrinks
+// by 10% (FrameEstimatorOptions::max_render_faces keeps meshes up to 30k faces whole).
 
 #include "grcpose/mesh/mesh.h"
 

@@ -37,9 +37,13 @@ struct FrameEstimatorOptions {
   // Metric scale: the candidates' scale is fixed to 1 (metric CAD, or the RGB-only lane whose
   // chart already applies the scale prior). Otherwise scale is estimated from scene geometry.
   bool metric_scale = true;
-  // Emission renders a vertex-clustered copy of the mesh with at most this many faces (the
-  // ROI is ~96 px: finer geometry changes nothing there but the cost).
-  int max_render_faces = 1500;
+  // Emission (and mode refinement) renders the mesh itself up to this many faces, else a
+  // vertex-clustered copy. Coarse copies cost accuracy even in the ~96 px ROI: clustered to
+  // 1.2k faces, the 22k-face mug of hard seed 11 renders 10% smaller (silhouette IoU 0.90 with
+  // the exact render), more than the handle that tells its poses apart; metric CAD + depth
+  // causal AR on hard seeds 11-14 rose from 73.4 / 72.6 / 78.9 / 76.8 at 1500 faces to
+  // 79.4 / 75.0 / 82.8 / 78.5 with the full meshes, for about 25% more time per frame.
+  int max_render_faces = 30000;
   // After the first emission, the best `refine_top` rows are refined by `refine_iterations`
   // further matcher + solver passes (0 disables).
   int refine_top = 4;
