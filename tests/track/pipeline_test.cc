@@ -195,6 +195,11 @@ class FrameEstimatorTest : public ::testing::Test {
     object_ = testing::OnboardTestObject(mesh_);
     bank_ = TemplateBank::Build(object_, extractor_);
   }
+  // A frame with measured depth of the test object at TruePose().
+  FrameInput MeasuredFrame() const {
+    return testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0,
+                                    DepthKind::kMeasured);
+  }
   Sim3d TruePoseInObjectFrame() const {
     // The onboarded frame is the mesh centred on its bounding box (here: the same frame).
     return TruePose() * object_.obj_from_mesh.Inverse();
@@ -264,8 +269,7 @@ TEST_F(FrameEstimatorTest, FindsPoseRgbOnly) {
 // A pool of one pose near the truth (8 degrees, 1 cm off) and wrong ones: with mode refinement
 // the near one is refined densely and scored again, and the best row is then precise.
 TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
-  const FrameInput frame =
-      testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0, DepthKind::kMeasured);
+  const FrameInput frame = MeasuredFrame();
   const DenseDescriptors descriptors = extractor_.Extract(frame.bgr, frame.mask, 0);
   const Sim3d truth = TruePoseInObjectFrame();
   Rng rng(3);
@@ -314,8 +318,7 @@ TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
 // H_prop's leading pose (pool rank 0) is refined as one more mode when the modes leave it out,
 // and only once when it is a mode itself.
 TEST_F(FrameEstimatorTest, TheTracksOwnHypothesisIsRefinedAsAMode) {
-  const FrameInput frame =
-      testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0, DepthKind::kMeasured);
+  const FrameInput frame = MeasuredFrame();
   const DenseDescriptors descriptors = extractor_.Extract(frame.bgr, frame.mask, 0);
   const Sim3d truth = TruePoseInObjectFrame();
   Rng rng(5);
