@@ -52,10 +52,8 @@ struct FrameEstimatorOptions {
   // depth only: the rows of the `refine_modes` leading distinct poses (NMS radius) are refined
   // against the mask, the depth and colour, and scored again, so that the posterior chooses
   // among precise poses (a mode near the truth but a few degrees off loses to a wrong mode that
-  // fits better where it is). 0 = off. 8 rather than 4 since the emission renders the whole mesh
-  // (causal AR, metric CAD + depth, hard seeds 11-14: 79.4 / 75.0 / 82.8 / 78.5 -> 79.9 / 77.1 /
-  // 82.9 / 80.0; generated mesh + depth, hard 11-13: 66.9 / 65.6 / 71.1 -> 69.6 / 65.5 / 72.8).
-  int refine_modes = 8;
+  // fits better where it is). 0 = off.
+  int refine_modes = 4;
   // The row of H_prop's leading pose (the tracker's MAP moved by dG) is refined as one more
   // mode when it is not among them: unrefined, the track's own hypothesis loses to refined
   // wrong modes of about the same fit (the handle-less views of a mug).
