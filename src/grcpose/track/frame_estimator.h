@@ -126,7 +126,8 @@ class FrameEstimator {
 
   const OnboardedObject& object() const { return object_; }
   const FrameEstimatorOptions& options() const { return options_; }
-  // The simplified copy of the mesh that emission renders (also used for mask prediction).
+  // The mesh that emission renders: the object's own up to max_render_faces faces, else a
+  // vertex-clustered copy (also used for mode refinement and mask prediction).
   const Mesh& render_mesh() const { return render_mesh_; }
 
  private:
