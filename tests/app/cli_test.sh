@@ -64,8 +64,8 @@ for r in ran:
     assert 0 <= r["fusion_weight"] <= 1 and r["candidates_refined"] == 2, r
 seen = [f["candidates"] for f in frames if "candidates" in f]
 assert any(c["modes_refined"] > 0 for c in seen), "no leading mode was refined (--refine-modes)"
-# 4 leading modes, plus H_prop's leading pose when it is not one of them.
-assert all(0 <= c["modes_accepted"] <= c["modes_refined"] <= 4 + (c["propagated"] > 0) for c in seen), seen
+# 8 leading modes (given masks), plus H_prop's leading pose when it is not one of them.
+assert all(0 <= c["modes_accepted"] <= c["modes_refined"] <= 8 + (c["propagated"] > 0) for c in seen), seen
 PY
 "$G" track --dataset "$D" --scene 0 --out "$W/r0.csv" --refine-iters 0 --diagnostics "$W/r0.json" \
   > /dev/null 2>&1 || fail "track --refine-iters 0 failed"

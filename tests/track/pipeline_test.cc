@@ -308,8 +308,16 @@ TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
   options.refine_modes = 8;
   const FrameEstimate unreliable = FrameEstimator(options, object_, bank_)
                                        .Estimate(frame, descriptors, pool, std::nullopt, {},
-                                                 PoolKind::kReduced, /*mask_reliable=*/false);
+                                                 PoolKind::kReduced, MaskTrust::kUntrusted);
   EXPECT_EQ(unreliable.diagnostics.modes_refined, 0);
+  // A predicted mask found reliable: refine_modes_predicted modes (and the prior mode at most).
+  options.refine_modes_predicted = 1;
+  const FrameEstimate predicted = FrameEstimator(options, object_, bank_)
+                                      .Estimate(frame, descriptors, pool, std::nullopt, {},
+                                                PoolKind::kReduced, MaskTrust::kPredicted);
+  EXPECT_GE(predicted.diagnostics.modes_refined, 1);
+  EXPECT_LE(predicted.diagnostics.modes_refined, 2);
+  EXPECT_LT(predicted.diagnostics.modes_refined, refined.diagnostics.modes_refined);
   // The best row is a refined pose (none of the unrefined rows), scored at that pose.
   for (const PoseCandidate& c : plain.candidates)
     EXPECT_NE(c.cam_from_obj.ToMatrix(), best.ToMatrix());

@@ -291,6 +291,61 @@ TEST(EstimateRelativeMotion, NoDepthOrNoTextureGivesAnInvalidIdentityEdge) {
   EXPECT_FALSE(EstimateRelativeMotion(invisible).edge.Valid());
 }
 
+// A disc mask of an object whose centre is at `centre_in_cam`, and a depth image of a fronto-
+// parallel surface at its depth inside the disc.
+void DiscAt(const PinholeCamera& camera, const Vec3& centre_in_cam, double radius_m, cv::Mat* mask,
+            cv::Mat* depth) {
+  *mask = cv::Mat::zeros(camera.height, camera.width, CV_8U);
+  *depth = cv::Mat::zeros(camera.height, camera.width, CV_32F);
+  const Vec2 uv = *camera.Project(centre_in_cam);
+  const int radius_px = static_cast<int>(std::lround(camera.fx * radius_m / centre_in_cam.z()));
+  // cv::circle centres pixels at integers; grcpose at + 0.5.
+  cv::circle(*mask,
+             cv::Point(static_cast<int>(std::lround(uv.x() - 0.5)),
+                       static_cast<int>(std::lround(uv.y() - 0.5))),
+             radius_px, cv::Scalar(255), cv::FILLED);
+  depth->setTo(cv::Scalar(centre_in_cam.z()), *mask);
+}
+
+TEST(EstimateCentroidMotion, FollowsTheMaskInTheImageAndTheMeasuredDepth) {
+  PinholeCamera camera;
+  camera.fx = camera.fy = 600;
+  camera.cx = 320;
+  camera.cy = 240;
+  camera.width = 640;
+  camera.height = 480;
+  Rng rng(TestSeed());
+  Sim3d prev_cam_from_obj;
+  prev_cam_from_obj.rotation = RotationOfAngle(rng, 1.0);
+  prev_cam_from_obj.translation = Vec3(0.05, -0.03, 0.8);
+  const Vec3 world_motion(0.06, 0.02, 0.08);  // fast: about 45 px in the image
+  const Vec3 cur_centre = prev_cam_from_obj.translation + world_motion;
+  RelativeMotionInput in;
+  in.prev_camera = in.cur_camera = camera;
+  DiscAt(camera, prev_cam_from_obj.translation, 0.06, &in.prev_mask, &in.prev_depth);
+  DiscAt(camera, cur_centre, 0.06, &in.cur_mask, &in.cur_depth);
+
+  const std::optional<Sim3d> motion = EstimateCentroidMotion(in, prev_cam_from_obj, 50);
+  ASSERT_TRUE(motion.has_value());
+  EXPECT_EQ(motion->rotation, Mat3::Identity());
+  EXPECT_EQ(motion->scale, 1.0);
+  EXPECT_LT((motion->translation - world_motion).norm(), 0.004) << motion->translation.transpose();
+
+  // Without measured depth the centre keeps its depth and follows the mask in the image.
+  RelativeMotionInput rgb = in;
+  rgb.prev_depth = rgb.cur_depth = cv::Mat();
+  const std::optional<Sim3d> image_only = EstimateCentroidMotion(rgb, prev_cam_from_obj, 50);
+  ASSERT_TRUE(image_only.has_value());
+  EXPECT_NEAR(image_only->translation.z(), 0.0, 1e-9);
+  const Vec2 moved = *camera.Project(prev_cam_from_obj.translation + image_only->translation);
+  EXPECT_LT((moved - *camera.Project(cur_centre)).norm(), 1.0);
+
+  // A mask below the pixel minimum (object gone) gives no motion.
+  RelativeMotionInput gone = in;
+  gone.cur_mask = cv::Mat::zeros(camera.height, camera.width, CV_8U);
+  EXPECT_FALSE(EstimateCentroidMotion(gone, prev_cam_from_obj, 50).has_value());
+}
+
 TEST(EstimateRelativeMotion, RejectsInconsistentInputs) {
   Rng rng(TestSeed());
   const PlaneScene scene = MakePlaneScene(rng, SmallCameraMotion(rng));

@@ -86,6 +86,11 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
   cmd->add_flag(
       "--no-memory", [&options](int64_t) { options.tracker.use_memory = false; },
       "Ablation: no posterior-gated surface memory");
+  cmd->add_flag(
+      "--no-centroid-motion",
+      [&options](int64_t) { options.tracker.centroid_motion_fallback = false; },
+      "Ablation: a frame whose motion edge is invalid moves H_prop not at all (instead of by the "
+      "mask centroid's motion)");
   cmd->add_option("--propagated", options.tracker.num_propagated,
                   "Previous high-posterior candidates moved into the next pool (H_prop; 0 = none)")
       ->capture_default_str();
@@ -156,7 +161,10 @@ void AddRefineOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& cho
       ->capture_default_str();
   cmd->add_option("--refine-modes", options.tracker.frame.refine_modes,
                   "Leading distinct poses of each frame refined densely and scored again before "
-                  "the filter (0 = none)")
+                  "the filter, against a given mask (0 = none)")
+      ->capture_default_str();
+  cmd->add_option("--refine-modes-predicted", options.tracker.frame.refine_modes_predicted,
+                  "The same against a mask the tracker predicted and found reliable")
       ->capture_default_str();
   cmd->add_option("--refine-prior-mode", options.tracker.frame.refine_prior_mode,
                   "Refine H_prop's leading pose (the track's MAP moved by dG) as one more mode "

@@ -69,7 +69,8 @@ std::string FrameEstimatorOptions::Validate() const {
   if (top_k < 1) return "top_k must be >= 1";
   if (max_render_faces < 100) return "max_render_faces must be >= 100";
   if (num_threads < 1) return "num_threads must be >= 1";
-  if (refine_modes < 0) return "refine_modes must be >= 0";
+  if (refine_modes < 0 || refine_modes_predicted < 0)
+    return "refine_modes and refine_modes_predicted must be >= 0";
   if (std::string e = mode_refine.Validate(); !e.empty()) return "mode_refine: " + e;
   if (refine_top < 0 || refine_iterations < 0)
     return "refine_top and refine_iterations must be >= 0";
@@ -421,8 +422,8 @@ void RefineLeading(const FrameContext& ctx, const std::vector<int>& chosen,
 // NMS radius) against the frame's mask, measured depth and colour, each scored again; a row takes
 // its refined pose when the refinement's accept rule kept it. Rows are refined independently
 // (any thread count).
-void RefineModes(const FrameContext& ctx, const std::vector<int>& chosen, std::vector<Row>& rows,
-                 FrameDiagnostics& diag) {
+void RefineModes(const FrameContext& ctx, int num_modes, const std::vector<int>& chosen,
+                 std::vector<Row>& rows, FrameDiagnostics& diag) {
   // Measured depth only: without it a refined silhouette fits a wrong mode about as well as the
   // right one, and the track switches modes more often.
   if (ctx.frame.depth_kind != DepthKind::kMeasured || ctx.frame.depth.empty()) return;
@@ -432,9 +433,9 @@ void RefineModes(const FrameContext& ctx, const std::vector<int>& chosen, std::v
     residuals.push_back(rows[c].residuals);
     poses.push_back(rows[c].candidate.cam_from_obj);
   }
-  std::vector<int> modes = NonMaxSuppressPoses(
-      poses, ctx.scorer.Combine(residuals), ctx.options.nms_rotation_rad,
-      ctx.options.nms_translation_rel, ctx.diameter_m, ctx.options.refine_modes);
+  std::vector<int> modes =
+      NonMaxSuppressPoses(poses, ctx.scorer.Combine(residuals), ctx.options.nms_rotation_rad,
+                          ctx.options.nms_translation_rel, ctx.diameter_m, num_modes);
   // H_prop's leading pose (pool rank 0: the tracker's MAP moved by dG) is refined too, so that
   // the filter weighs the track's own hypothesis against the frame's modes on equal terms.
   if (ctx.options.refine_prior_mode && diag.num_propagated > 0 && !chosen.empty() &&
@@ -556,7 +557,7 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
                                        const std::vector<Sim3d>& propagated,
                                        std::optional<double> scale_hint,
                                        const Eigen::MatrixXf& memory, PoolKind pool_kind,
-                                       bool mask_reliable) const {
+                                       MaskTrust mask_trust) const {
   FrameEstimate out;
   FrameDiagnostics& diag = out.diagnostics;
   Rng rng(options_.seed, static_cast<uint64_t>(frame.frame_index), "frame-estimator");
@@ -613,8 +614,11 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
   if (rows.empty()) return out;
   const RankDedup dedup = Timed(diag.ms_dedup, [&] { return DedupByRank(ctx, rows); });
   Timed(diag.ms_refine, [&] { RefineLeading(ctx, dedup.chosen, rows); });
-  if (mask_reliable && options_.refine_modes > 0 && options_.mode_refine.iterations > 0) {
-    Timed(diag.ms_refine_modes, [&] { RefineModes(ctx, dedup.chosen, rows, diag); });
+  const int num_modes = mask_trust == MaskTrust::kGiven       ? options_.refine_modes
+                        : mask_trust == MaskTrust::kPredicted ? options_.refine_modes_predicted
+                                                              : 0;
+  if (num_modes > 0 && options_.mode_refine.iterations > 0) {
+    Timed(diag.ms_refine_modes, [&] { RefineModes(ctx, num_modes, dedup.chosen, rows, diag); });
   }
   Timed(diag.ms_evidence, [&] {
     const double best_residual = FillEvidence(ctx, rows, dedup, out);

@@ -22,6 +22,10 @@ namespace grcpose {
 
 // Per-frame GRC-Pose (paper §3.2-3.3, Algorithm 1 lines 4-10): candidate pool
 // H_retr + H_2D3D + H_3D3D + H_prop -> NMS -> top K -> GeoCorr-Matcher -> FGH-Solver -> emission.
+// How far the frame's mask may be trusted: given by the user, predicted by the tracker and found
+// reliable, or predicted and not reliable.
+enum class MaskTrust { kUntrusted, kPredicted, kGiven };
+
 struct FrameEstimatorOptions {
   ObservationOptions observation;
   RetrievalOptions retrieval;
@@ -52,8 +56,15 @@ struct FrameEstimatorOptions {
   // depth only: the rows of the `refine_modes` leading distinct poses (NMS radius) are refined
   // against the mask, the depth and colour, and scored again, so that the posterior chooses
   // among precise poses (a mode near the truth but a few degrees off loses to a wrong mode that
-  // fits better where it is). 0 = off.
-  int refine_modes = 4;
+  // fits better where it is). 0 = off. Against a mask the tracker predicted (MaskTrust::
+  // kPredicted) only `refine_modes_predicted` are: such a mask carries the track's own errors,
+  // and each wrong mode refined against it may fit them as well as the right one. Metric CAD +
+  // depth, causal AR on synth hard 11-14 with masks on every frame: 4 modes 79.4 / 75.0 / 82.8 /
+  // 78.5, 8 modes 79.9 / 77.1 / 82.9 / 80.0 (generated mesh 66.9 / 65.6 / 71.1 -> 69.6 / 65.5 /
+  // 72.8); with the first mask only (medium 7 / hard 11), 8 modes on predicted masks cost
+  // 94.6 / 49.7 -> 92.9 / 43.6.
+  int refine_modes = 8;
+  int refine_modes_predicted = 4;
   // The row of H_prop's leading pose (the tracker's MAP moved by dG) is refined as one more
   // mode when it is not among them: unrefined, the track's own hypothesis loses to refined
   // wrong modes of about the same fit (the handle-less views of a mug).
@@ -113,13 +124,14 @@ class FrameEstimator {
   // `scale_hint` the current scale estimate (generated meshes), `memory` the surface memory
   // (N_o x C rows, may be empty). PoolKind::kReduced (track/pool_schedule.h) skips retrieval and
   // the geometric proposals: the pool is H_prop alone, scored and refined as usual.
-  // `mask_reliable` false (a mask the tracker predicted and did not find reliable) skips
-  // RefineModes: refined against such a mask, the modes would follow its errors.
+  // `mask_trust` kUntrusted (a mask the tracker predicted and did not find reliable) skips
+  // RefineModes: refined against such a mask, the modes would follow its errors; kPredicted
+  // refines refine_modes_predicted modes, kGiven refine_modes.
   FrameEstimate Estimate(const FrameInput& frame, const DenseDescriptors& descriptors,
                          const std::vector<Sim3d>& propagated = {},
                          std::optional<double> scale_hint = std::nullopt,
                          const Eigen::MatrixXf& memory = {}, PoolKind pool_kind = PoolKind::kFull,
-                         bool mask_reliable = true) const;
+                         MaskTrust mask_trust = MaskTrust::kGiven) const;
 
   // Object points that own a surface-memory slot (slot_of_point[i] >= 0) emit memory tokens.
   void SetMemorySlots(std::vector<int> slot_of_point) { slot_of_point_ = std::move(slot_of_point); }

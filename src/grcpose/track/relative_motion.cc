@@ -492,4 +492,50 @@ RelativeMotionReport EstimateRelativeMotion(const RelativeMotionInput& input,
   return report;
 }
 
+namespace {
+
+// Median of the valid depth readings inside the mask; nullopt with fewer than 20.
+std::optional<double> MedianDepthInMask(const cv::Mat& depth, const cv::Mat& mask) {
+  if (depth.empty() || depth.size() != mask.size()) return std::nullopt;
+  std::vector<float> z;
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    const float* d = depth.ptr<float>(y);
+    for (int x = 0; x < mask.cols; ++x) {
+      if (m[x] != 0 && ValidDepth(d[x])) z.push_back(d[x]);
+    }
+  }
+  if (z.size() < 20) return std::nullopt;
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  return z[z.size() / 2];
+}
+
+}  // namespace
+
+std::optional<Sim3d> EstimateCentroidMotion(const RelativeMotionInput& input,
+                                            const Sim3d& prev_cam_from_obj, int min_mask_pixels) {
+  if (input.prev_mask.empty() || input.cur_mask.empty()) return std::nullopt;
+  const cv::Moments m0 = cv::moments(input.prev_mask, true);
+  const cv::Moments m1 = cv::moments(input.cur_mask, true);
+  if (m0.m00 < std::max(1, min_mask_pixels) || m1.m00 < std::max(1, min_mask_pixels))
+    return std::nullopt;
+  const Vec2 shift(m1.m10 / m1.m00 - m0.m10 / m0.m00, m1.m01 / m1.m00 - m0.m01 / m0.m00);
+  const Vec3& centre_in_prev = prev_cam_from_obj.translation;
+  const std::optional<Vec2> uv0 = input.prev_camera.Project(centre_in_prev);
+  if (!uv0 || !uv0->allFinite()) return std::nullopt;
+  double depth_ratio = 1.0;
+  const std::optional<double> z0 = MedianDepthInMask(input.prev_depth, input.prev_mask);
+  const std::optional<double> z1 = MedianDepthInMask(input.cur_depth, input.cur_mask);
+  if (z0 && z1) depth_ratio = std::clamp(*z1 / *z0, 0.7, 1.4);
+  // The previous centre's camera depth, carried to the current camera (the camera may move).
+  const Sim3d cur_from_prev = input.cur_cam_from_world * input.prev_cam_from_world.Inverse();
+  const double z_cur = (cur_from_prev * centre_in_prev).z() * depth_ratio;
+  if (!(z_cur > 0)) return std::nullopt;
+  const Vec3 centre_in_cur = input.cur_camera.Unproject(*uv0 + shift, z_cur);
+  const Vec3 before = input.prev_cam_from_world.Inverse() * centre_in_prev;
+  const Vec3 after = input.cur_cam_from_world.Inverse() * centre_in_cur;
+  if (!before.allFinite() || !after.allFinite()) return std::nullopt;
+  return Sim3d{Mat3::Identity(), after - before, 1.0};
+}
+
 }  // namespace grcpose

@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 
 #include "grcpose/geometry/camera.h"
@@ -98,12 +99,22 @@ struct RelativeMotionReport {
   Sim3d Motion() const { return Sim3d{edge.rotation, edge.translation, 1.0}; }
 };
 
-// Estimates dG_{t-1->t} in the world frame. Path: both depths (measured or proxy) -> 3D-3D; otherwise (or
-// if 3D-3D fails) previous depth / lift depth -> PnP; no depth -> invalid (2D tracks alone do
-// not fix the metric motion). Deterministic (OpenCV corner/flow code plus a seeded Rng).
+// Estimates dG_{t-1->t} in the world frame. Path: both depths (measured or proxy) -> 3D-3D;
+// otherwise (or if 3D-3D fails) previous depth / lift depth -> PnP; no depth -> invalid (2D tracks
+// alone do not fix the metric motion). Deterministic (OpenCV corner/flow code plus a seeded Rng).
 // Throws InputError for inconsistent image sizes/types or an invalid camera, OptionsError for
 // invalid options.
 RelativeMotionReport EstimateRelativeMotion(const RelativeMotionInput& input,
                                             const RelativeMotionOptions& options = {});
+
+// A coarse translation-only motion for a frame whose edge is invalid (too few tracked corners on
+// a textureless or heavily occluded object, a jump too fast for LK): the object's centre moves
+// in the image as the mask's centroid does, and in depth as the median measured depth inside
+// the mask does (both depths measured), else it keeps its depth; rotation is unknown and left
+// as identity. `prev_cam_from_obj` is the previous pose estimate. nullopt when either mask has
+// fewer than `min_mask_pixels` pixels or the centre does not project. World-frame motion, as
+// RelativeMotionReport::Motion().
+std::optional<Sim3d> EstimateCentroidMotion(const RelativeMotionInput& input,
+                                            const Sim3d& prev_cam_from_obj, int min_mask_pixels);
 
 }  // namespace grcpose

@@ -197,9 +197,8 @@ void Tracker::TransportMemory(int num_candidates) {
   }
 }
 
-RelativeMotionReport Tracker::EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
-                                             const cv::Mat& cur_mask) const {
-  if (!previous_.valid) return {};
+RelativeMotionInput Tracker::MotionInput(const FrameInput& frame, const cv::Mat& gray,
+                                         const cv::Mat& cur_mask) const {
   RelativeMotionInput in;
   in.prev_image = previous_.gray;
   in.cur_image = gray;
@@ -214,7 +213,13 @@ RelativeMotionReport Tracker::EstimateMotion(const FrameInput& frame, const cv::
   in.prev_lift_depth = previous_.lift_depth;
   in.object_diameter_m = object_.diameter_m * scale_estimate_.value_or(1.0);
   in.frame_index = static_cast<uint64_t>(frame.frame_index);
-  return EstimateRelativeMotion(in, options_.motion);
+  return in;
+}
+
+RelativeMotionReport Tracker::EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
+                                             const cv::Mat& cur_mask) const {
+  if (!previous_.valid) return {};
+  return EstimateRelativeMotion(MotionInput(frame, gray, cur_mask), options_.motion);
 }
 
 cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
@@ -316,6 +321,16 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
     result.ms_motion = MsSince(t0);
   }
   state.motion = result.motion.edge.Valid() ? result.motion.Motion() : Sim3d::Identity();
+  if (!result.motion.edge.Valid() && options_.centroid_motion_fallback && previous_.valid &&
+      last_pose_) {
+    const std::optional<Sim3d> centroid =
+        EstimateCentroidMotion(MotionInput(frame, state.gray, state.mask), *last_pose_,
+                               options_.frame.observation.min_mask_pixels);
+    if (centroid) {
+      state.motion = *centroid;
+      state.centroid_motion = true;
+    }
+  }
 
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
   const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
@@ -578,7 +593,8 @@ void Tracker::KeepPrevious(const StepFrame& state, const StepResult& result) {
   const FrameInput& frame = state.frame;
   previous_.gray = state.gray;
   previous_.mask = state.mask;
-  previous_.depth = frame.depth;
+  // A copy: the caller's depth may be a view of memory it frees after the step (Python arrays).
+  previous_.depth = frame.depth.clone();
   previous_.camera = frame.camera;
   previous_.cam_from_world = frame.cam_from_world;
   previous_.lift_depth.release();
@@ -604,9 +620,11 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
   // Mode refinement against a given or reliably predicted mask only (measured on medium 7 / hard
   // 11 with the first mask only: AR 86.2 / 49.3; every predicted mask: 84.9 / 45.2; given
   // masks only: 87.7 / 43.8).
-  const bool mask_reliable = MaskTrusted(result);
+  const MaskTrust mask_trust = result.mask_source == MaskSource::kGiven ? MaskTrust::kGiven
+                               : MaskTrusted(result)                    ? MaskTrust::kPredicted
+                                                                        : MaskTrust::kUntrusted;
   FrameEstimate estimate = estimator_.Estimate(frame, state.descriptors, propagated,
-                                               scale_estimate_, memory, result.pool, mask_reliable);
+                                               scale_estimate_, memory, result.pool, mask_trust);
   if (result.pool == PoolKind::kReduced) {
     // The prediction: the last output moved by dG.
     const Sim3d predicted = LastPoseMoved(frame, state.motion);
@@ -618,7 +636,7 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
       result.pool = PoolKind::kFull;
       result.pool_fallback = true;
       estimate = estimator_.Estimate(frame, state.descriptors, propagated, scale_estimate_, memory,
-                                     PoolKind::kFull, mask_reliable);
+                                     PoolKind::kFull, mask_trust);
     }
   }
   result.ms_frame = MsSince(t0);
@@ -666,6 +684,10 @@ StepResult Tracker::Step(const FrameInput& input) {
   const double diameter_prev = object_.diameter_m * scale_estimate_.value_or(1.0);
   // Line 9: H_prop, the previous high-posterior candidates moved by dG.
   std::vector<Sim3d> propagated = Propagate(state.motion, frame.cam_from_world);
+  if (state.centroid_motion && !propagated.empty()) {
+    // The centroid shift may come from an occluder covering part of the object, not from motion.
+    propagated.push_back(Propagate(Sim3d::Identity(), frame.cam_from_world).front());
+  }
   RefinePropagated(state, propagated, result);
   // Lines 4-10: H_retr, H_2D3D, H_3D3D, the pool, matcher, solver and emission e_t(h).
   const FrameEstimate estimate = EstimateFrame(state, propagated, result);

@@ -96,6 +96,11 @@ struct TrackerOptions {
   RelativeMotionOptions motion;
   SurfaceMemoryOptions memory;
   int num_propagated = 8;  // previous high-posterior candidates moved into H_prop
+  // When the motion edge is invalid, H_prop is moved by the mask-centroid motion
+  // (EstimateCentroidMotion: translation only) instead of not at all, and the unmoved MAP is
+  // kept as one more candidate. Without it a fast-moving object with too few tracked corners
+  // leaves every propagated candidate behind (tens of pixels per frame).
+  bool centroid_motion_fallback = true;
   // Loss handling: after this many consecutive frames below lost_confidence, the filter and the
   // memory reset so that re-acquisition starts from the emission alone.
   double lost_confidence = 0.15;
@@ -207,8 +212,10 @@ class Tracker {
     cv::Mat gray;
     cv::Mat mask;  // 0/255, zeros when there is none
     DenseDescriptors descriptors;
-    Sim3d motion;              // dG_{t-1 -> t}, identity when the edge is invalid
-    bool mask_usable = false;  // the mask enters the refinements
+    Sim3d motion;                  // dG_{t-1 -> t}; when the edge is invalid, the centroid motion
+                                   // (TrackerOptions::centroid_motion_fallback) or identity
+    bool centroid_motion = false;  // `motion` is the centroid fallback
+    bool mask_usable = false;      // the mask enters the refinements
     bool can_refine = false;
   };
   // H_t of the frame: the estimate's rows (or, object invisible, the propagated candidates),
@@ -265,6 +272,8 @@ class Tracker {
   // The memory follows the filter's transport (or starts fresh when the transport is closed).
   void TransportMemory(int num_candidates);
   // dG_{t-1 -> t} from the previous frame to this one, inside `cur_mask`.
+  RelativeMotionInput MotionInput(const FrameInput& frame, const cv::Mat& gray,
+                                  const cv::Mat& cur_mask) const;
   RelativeMotionReport EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
                                       const cv::Mat& cur_mask) const;
   // For a frame without a mask, where the object can be: the last pose's silhouette dilated by
