@@ -318,6 +318,22 @@ TEST_F(FrameEstimatorTest, RefinedModesAreScoredAgain) {
   EXPECT_GE(predicted.diagnostics.modes_refined, 1);
   EXPECT_LE(predicted.diagnostics.modes_refined, 2);
   EXPECT_LT(predicted.diagnostics.modes_refined, refined.diagnostics.modes_refined);
+  // RGB only: refined against the silhouette and colour unless switched off; proxy depth: never.
+  auto modes_refined = [&](DepthKind kind, bool without_depth) {
+    FrameInput f = frame;
+    f.depth_kind = kind;
+    if (kind == DepthKind::kNone) f.depth = cv::Mat();
+    FrameEstimatorOptions o = options;
+    o.refine_modes_without_depth = without_depth;
+    const FrameEstimate e = FrameEstimator(o, object_, bank_)
+                                .Estimate(f, descriptors, pool, std::nullopt, {},
+                                          PoolKind::kReduced, MaskTrust::kGiven);
+    EXPECT_TRUE(e.candidates[e.best].cam_from_obj.AllFinite());
+    return e.diagnostics.modes_refined;
+  };
+  EXPECT_GE(modes_refined(DepthKind::kNone, true), 2);
+  EXPECT_EQ(modes_refined(DepthKind::kNone, false), 0);
+  EXPECT_EQ(modes_refined(DepthKind::kProxy, true), 0);
   // The best row is a refined pose (none of the unrefined rows), scored at that pose.
   for (const PoseCandidate& c : plain.candidates)
     EXPECT_NE(c.cam_from_obj.ToMatrix(), best.ToMatrix());

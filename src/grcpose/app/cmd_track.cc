@@ -166,6 +166,9 @@ void AddRefineOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& cho
   cmd->add_option("--refine-modes-predicted", options.tracker.frame.refine_modes_predicted,
                   "The same against a mask the tracker predicted and found reliable")
       ->capture_default_str();
+  cmd->add_option("--refine-modes-rgb", options.tracker.frame.refine_modes_without_depth,
+                  "Refine the leading modes also without depth (RGB only: silhouette and colour)")
+      ->capture_default_str();
   cmd->add_option("--refine-prior-mode", options.tracker.frame.refine_prior_mode,
                   "Refine H_prop's leading pose (the track's MAP moved by dG) as one more mode "
                   "(true/false)")

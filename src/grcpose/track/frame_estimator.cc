@@ -424,9 +424,12 @@ void RefineLeading(const FrameContext& ctx, const std::vector<int>& chosen,
 // (any thread count).
 void RefineModes(const FrameContext& ctx, int num_modes, const std::vector<int>& chosen,
                  std::vector<Row>& rows, FrameDiagnostics& diag) {
-  // Measured depth only: without it a refined silhouette fits a wrong mode about as well as the
-  // right one, and the track switches modes more often.
-  if (ctx.frame.depth_kind != DepthKind::kMeasured || ctx.frame.depth.empty()) return;
+  // Measured depth, or none (RGB only: silhouette and colour); proxy depth is not measured depth
+  // and its lane is not refined.
+  const bool measured = ctx.frame.depth_kind == DepthKind::kMeasured && !ctx.frame.depth.empty();
+  if (!measured &&
+      (!ctx.options.refine_modes_without_depth || ctx.obs.depth_kind != DepthKind::kNone))
+    return;
   std::vector<CandidateResiduals> residuals;
   std::vector<Sim3d> poses;
   for (const int c : chosen) {
@@ -445,7 +448,7 @@ void RefineModes(const FrameContext& ctx, int num_modes, const std::vector<int>&
   RefineInput in;
   in.camera = ctx.frame.camera;
   in.mask = ctx.obs.mask;
-  in.depth = ctx.frame.depth;
+  if (measured) in.depth = ctx.frame.depth;
   in.bgr = ctx.frame.bgr;
   in.mesh = &ctx.render_mesh;
   RefineOptions ro = ctx.options.mode_refine;

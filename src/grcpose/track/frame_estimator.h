@@ -65,6 +65,14 @@ struct FrameEstimatorOptions {
   // 94.6 / 49.7 -> 92.9 / 43.6.
   int refine_modes = 8;
   int refine_modes_predicted = 4;
+  // RGB only (no depth at all) the modes are refined too, against the silhouette and colour.
+  // Off, the lane runs no mode refinement. First measured with 4-8 modes on the vertex-clustered
+  // emission mesh (hard 11: causal AR 33.9 -> 35.6 but Motion@50 29.2 -> 22.9, so it was off);
+  // with the whole-mesh emission, the unknown-motion transport and the centroid fallback,
+  // 8 modes raise causal AR on hard 11 / 13 / 14 37.6 / 41.7 / 37.4 -> 41.2 / 47.0 / 40.5
+  // (docs/ARCHITECTURE.md has the rest). Proxy depth is not measured depth: that lane is not
+  // refined.
+  bool refine_modes_without_depth = true;
   // The row of H_prop's leading pose (the tracker's MAP moved by dG) is refined as one more
   // mode when it is not among them: unrefined, the track's own hypothesis loses to refined
   // wrong modes of about the same fit (the handle-less views of a mug).
