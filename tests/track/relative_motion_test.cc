@@ -308,12 +308,7 @@ void DiscAt(const PinholeCamera& camera, const Vec3& centre_in_cam, double radiu
 }
 
 TEST(EstimateCentroidMotion, FollowsTheMaskInTheImageAndTheMeasuredDepth) {
-  PinholeCamera camera;
-  camera.fx = camera.fy = 600;
-  camera.cx = 320;
-  camera.cy = 240;
-  camera.width = 640;
-  camera.height = 480;
+  const PinholeCamera camera = testing::VgaCamera();
   Rng rng(TestSeed());
   Sim3d prev_cam_from_obj;
   prev_cam_from_obj.rotation = RotationOfAngle(rng, 1.0);
