@@ -20,12 +20,12 @@
 
 namespace grcpose {
 
-// Per-frame GRC-Pose (paper §3.2-3.3, Algorithm 1 lines 4-10): candidate pool
-// H_retr + H_2D3D + H_3D3D + H_prop -> NMS -> top K -> GeoCorr-Matcher -> FGH-Solver -> emission.
 // How far the frame's mask may be trusted: given by the user, predicted by the tracker and found
 // reliable, or predicted and not reliable.
 enum class MaskTrust { kUntrusted, kPredicted, kGiven };
 
+// Per-frame GRC-Pose (paper §3.2-3.3, Algorithm 1 lines 4-10): candidate pool
+// H_retr + H_2D3D + H_3D3D + H_prop -> NMS -> top K -> GeoCorr-Matcher -> FGH-Solver -> emission.
 struct FrameEstimatorOptions {
   ObservationOptions observation;
   RetrievalOptions retrieval;

@@ -84,10 +84,12 @@ FrameEstimatorOptions EstimatorOptions(const TrackerOptions& options) {
   return frame;
 }
 
-// A mask the refinements may trust: given, or predicted and found reliable.
-bool MaskTrusted(const StepResult& result) {
-  return result.mask_source == MaskSource::kGiven ||
-         (result.mask_source == MaskSource::kPredicted && result.mask_reliable);
+// How far the refinements may trust the frame's mask: given, predicted and found reliable, or not.
+MaskTrust MaskTrustOf(const StepResult& result) {
+  if (result.mask_source == MaskSource::kGiven) return MaskTrust::kGiven;
+  return result.mask_source == MaskSource::kPredicted && result.mask_reliable
+             ? MaskTrust::kPredicted
+             : MaskTrust::kUntrusted;
 }
 
 }  // namespace
@@ -337,7 +339,7 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
                                                        options_.refine.with_proxy_depth);
   state.mask_usable = refine_on &&
                       cv::countNonZero(state.mask) >= options_.frame.observation.min_mask_pixels &&
-                      MaskTrusted(result);
+                      MaskTrustOf(result) != MaskTrust::kUntrusted;
   state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = state.mask_usable;
   return state;
@@ -620,9 +622,7 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
   // Mode refinement against a given or reliably predicted mask only (measured on medium 7 / hard
   // 11 with the first mask only: AR 86.2 / 49.3; every predicted mask: 84.9 / 45.2; given
   // masks only: 87.7 / 43.8).
-  const MaskTrust mask_trust = result.mask_source == MaskSource::kGiven ? MaskTrust::kGiven
-                               : MaskTrusted(result)                    ? MaskTrust::kPredicted
-                                                                        : MaskTrust::kUntrusted;
+  const MaskTrust mask_trust = MaskTrustOf(result);
   FrameEstimate estimate = estimator_.Estimate(frame, state.descriptors, propagated,
                                                scale_estimate_, memory, result.pool, mask_trust);
   if (result.pool == PoolKind::kReduced) {
