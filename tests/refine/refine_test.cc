@@ -240,6 +240,38 @@ TEST(RefinePose, RgbOnlySilhouetteAndColourReduceTheError) {
   }
 }
 
+// RGB only, an occluder hides 45% of the object: contour points in FrameInput::occluded's
+// region leave the silhouette term, so the refinement is not pulled onto the visible part.
+TEST(RefinePose, OccludedContourPointsDoNotPullTheSilhouette) {
+  const Scene scene = CleanScene();
+  const cv::Rect box_px = cv::boundingRect(scene.frame.mask);
+  const int cut_x = box_px.x + static_cast<int>(0.55 * box_px.width);
+  const cv::Rect hidden_part(cut_x, 0, scene.frame.mask.cols - cut_x, scene.frame.mask.rows);
+  cv::Mat mask = scene.frame.mask.clone();
+  cv::Mat occluded = cv::Mat::zeros(mask.size(), CV_8U);
+  occluded(hidden_part).setTo(255, mask(hidden_part));
+  mask(hidden_part).setTo(0);
+  Rng rng(TestSeed());
+  RefineOptions options;
+  options.iterations = 20;
+  double error_with = 0, error_without = 0;
+  for (int trial = 0; trial < 3; ++trial) {
+    const Sim3d start = testing::PerturbPose(rng, scene.truth, 2 * kDeg, 0.003);
+    RefineInput input = scene.Input();
+    input.depth = cv::Mat();
+    input.bgr = cv::Mat();
+    input.mask = mask;
+    const RefineResult without = RefinePose(input, start, options);
+    input.occluded = occluded;
+    const RefineResult with = RefinePose(input, start, options);
+    error_with += TranslationDistance(with.cam_from_obj, scene.truth);
+    error_without += TranslationDistance(without.cam_from_obj, scene.truth);
+    EXPECT_LT(TranslationDistance(with.cam_from_obj, scene.truth), 0.004) << "trial " << trial;
+    EXPECT_LT(RotationErrorDeg(with.cam_from_obj, scene.truth), 2.5) << "trial " << trial;
+  }
+  EXPECT_LT(error_with, 0.5 * error_without);
+}
+
 TEST(RefinePose, TemporalPriorPullsTowardsThePrediction) {
   const Scene scene = CleanScene();
   Rng rng(TestSeed());

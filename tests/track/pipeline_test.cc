@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "grcpose/features/descriptor.h"
 #include "grcpose/features/template_bank.h"
@@ -185,6 +186,55 @@ TEST(Emission, RanksTruePoseFirstOnCleanFrame) {
   EXPECT_GT(residuals[0].mask_f1, 0.97);
   EXPECT_LT(residuals[0].depth_residual, 0.01);
   EXPECT_GT(EmissionConfidence(residuals[0]), 0.8);
+}
+
+// RGB only, an occluder hides half of the object: where FrameInput::occluded marks it, the
+// hidden half is not held against the true pose, and the centre term (the visible centroid is
+// off-centre) is left out; without it a smaller, farther pose fits the half mask better.
+TEST(Emission, OccludedPixelsAreNotEvidenceAgainstAPose) {
+  Rng rng(testing::TestSeed());
+  const Mesh box = testing::MakeTexturedBox(rng, Vec3(0.08, 0.12, 0.05));
+  const Sim3d truth = TruePose();
+  FrameInput frame =
+      testing::RenderTestFrame(box, truth, testing::TestCamera(), 0, DepthKind::kNone);
+  const cv::Rect box_px = cv::boundingRect(frame.mask);
+  const cv::Rect right_half(box_px.x + box_px.width / 2, 0,
+                            frame.mask.cols - box_px.x - box_px.width / 2, frame.mask.rows);
+  frame.occluded = cv::Mat::zeros(frame.mask.size(), CV_8U);
+  frame.occluded(right_half).setTo(255, frame.mask(right_half));
+  frame.mask(right_half).setTo(0);
+  Observation obs;
+  {
+    BuiltinDescriptorExtractor extractor;
+    const DenseDescriptors d = extractor.Extract(frame.bgr, frame.mask, 0);
+    Rng obs_rng(1);
+    obs = BuildObservation(frame, d, ObservationOptions{}, obs_rng);
+  }
+  ASSERT_TRUE(obs.visible);
+  // Farther by 40%, with its centre moved onto the visible half.
+  Sim3d receded = truth;
+  const Vec2 centroid = obs.mask_centroid;
+  const PinholeCamera camera = testing::TestCamera();
+  receded.translation =
+      1.4 * truth.translation.z() *
+      Vec3((centroid.x() - camera.cx) / camera.fx, (centroid.y() - camera.cy) / camera.fy, 1);
+  EmissionScorer with_hint(EmissionOptions{}, box);
+  with_hint.SetFrame(frame, obs, 0.15);
+  const CandidateResiduals truth_hinted = with_hint.Score(truth, 0.5);
+  const CandidateResiduals receded_hinted = with_hint.Score(receded, 0.5);
+  FrameInput no_hint_frame = frame;
+  no_hint_frame.occluded = cv::Mat();
+  EmissionScorer without_hint(EmissionOptions{}, box);
+  without_hint.SetFrame(no_hint_frame, obs, 0.15);
+  const CandidateResiduals truth_plain = without_hint.Score(truth, 0.5);
+  const CandidateResiduals receded_plain = without_hint.Score(receded, 0.5);
+  EXPECT_GT(truth_hinted.mask_f1, 0.95);
+  EXPECT_GT(truth_hinted.mask_f1, receded_hinted.mask_f1);
+  EXPECT_LT(truth_plain.mask_f1, 0.75);
+  EXPECT_GT(receded_plain.mask_f1, truth_plain.mask_f1);
+  // The centre term is left out with the hint: only F1 and support decide.
+  const std::vector<double> e_hinted = with_hint.Combine({truth_hinted, receded_hinted});
+  EXPECT_GT(e_hinted[0], e_hinted[1]);
 }
 
 class FrameEstimatorTest : public ::testing::Test {

@@ -91,6 +91,11 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
       [&options](int64_t) { options.tracker.centroid_motion_fallback = false; },
       "Ablation: a frame whose motion edge is invalid moves H_prop not at all (instead of by the "
       "mask centroid's motion)");
+  cmd->add_flag(
+      "--no-occlusion-hint",
+      [&options](int64_t) { options.tracker.occlusion_hint.enabled = false; },
+      "Ablation: without measured depth, a mask that shrinks inside the predicted silhouette is "
+      "not read as partly occluded");
   cmd->add_option("--propagated", options.tracker.num_propagated,
                   "Previous high-posterior candidates moved into the next pool (H_prop; 0 = none)")
       ->capture_default_str();

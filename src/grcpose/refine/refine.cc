@@ -80,6 +80,10 @@ FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, cons
   frame.roi = grown & cv::Rect(0, 0, input.camera.width, input.camera.height);
   if (frame.roi.width < 2 || frame.roi.height < 2) return frame;
   if (active.sil) frame.sdf_px = refine_detail::MaskSignedDistance(input.mask, frame.roi);
+  if (active.sil && input.occluded.type() == CV_8U && input.occluded.size() == input.mask.size()) {
+    frame.occluded = (input.occluded(frame.roi) > 0) & (input.mask(frame.roi) == 0);
+    if (cv::countNonZero(frame.occluded) == 0) frame.occluded.release();
+  }
   if (active.depth) frame.depth_m = input.depth;
   if (active.rgb) {
     refine_detail::ChromaticityImages(input.bgr, frame.roi, &frame.chroma_r, &frame.chroma_g);

@@ -21,7 +21,10 @@ namespace grcpose {
 // One frame's measurements; nothing is copied, the images must outlive the call.
 struct RefineInput {
   PinholeCamera camera;
-  cv::Mat mask;   // CV_8U, nonzero = object (empty: no silhouette term)
+  cv::Mat mask;  // CV_8U, nonzero = object (empty: no silhouette term)
+  // CV_8U, nonzero = the object may be hidden there (FrameInput::occluded; empty: none): a
+  // contour point projected there outside the mask carries no silhouette information.
+  cv::Mat occluded;
   cv::Mat depth;  // CV_32F metres, measured depth only, 0 = no reading (empty: no depth terms)
   cv::Mat bgr;    // CV_8UC3 (colour term; used only with a mesh that has appearance)
   const Mesh* mesh = nullptr;  // object mesh in the object frame

@@ -162,6 +162,19 @@ void TermEvaluation::Add(const TermEvaluation& other, double weight) {
   hessian += weight * other.hessian;
 }
 
+namespace {
+
+// Whether image position uv lands on an occluded pixel of the frame's region.
+bool HiddenAt(const FrameData& frame, const Vec2& uv) {
+  if (frame.occluded.empty()) return false;
+  const int x = static_cast<int>(std::floor(uv.x())) - frame.roi.x;
+  const int y = static_cast<int>(std::floor(uv.y())) - frame.roi.y;
+  if (x < 0 || y < 0 || x >= frame.occluded.cols || y >= frame.occluded.rows) return false;
+  return frame.occluded.at<uint8_t>(y, x) != 0;
+}
+
+}  // namespace
+
 TermEvaluation EvaluateSilhouette(const FrameData& frame, const Correspondences& set,
                                   const Sim3d& cam_from_obj, const TermScales& scales,
                                   bool with_derivatives) {
@@ -174,7 +187,7 @@ TermEvaluation EvaluateSilhouette(const FrameData& frame, const Correspondences&
     Vec2 uv;
     BilinearSample s;
     if (!ProjectInto(frame.camera, p.point_in_cam, &uv) ||
-        !SampleBilinear(frame.sdf_px, frame.roi.tl(), uv, false, &s)) {
+        !SampleBilinear(frame.sdf_px, frame.roi.tl(), uv, false, &s) || HiddenAt(frame, uv)) {
       ++missing;
       continue;
     }

@@ -51,9 +51,10 @@ bool SampleBilinear(const cv::Mat& image_f32, const cv::Point& origin, const Vec
 // The frame's measurements, prepared once per RefinePose over a region around the object.
 struct FrameData {
   PinholeCamera camera;
-  cv::Rect roi;                // frame pixels covered by sdf_px and chroma
-  cv::Mat sdf_px;              // CV_32F over roi: signed distance to the mask boundary, + outside
-  cv::Mat depth_m;             // CV_32F full frame, 0 = no reading (empty: no depth terms)
+  cv::Rect roi;      // frame pixels covered by sdf_px and chroma
+  cv::Mat sdf_px;    // CV_32F over roi: signed distance to the mask boundary, + outside
+  cv::Mat occluded;  // CV_8U over roi: nonzero = may be hidden, outside the mask (or empty)
+  cv::Mat depth_m;   // CV_32F full frame, 0 = no reading (empty: no depth terms)
   cv::Mat chroma_r, chroma_g;  // CV_32F over roi: (R + e/3) / (R + G + B + e), same for G
 };
 
@@ -108,7 +109,8 @@ struct TermScales {
   double huber_rgb = 0.10, gate_rgb = 0.5;  // gate_rgb: only the cost charged below half
 };
 
-// l_sil: r_i = SDF(pi(X_c)) - target_i, px (gate gate_sil_px).
+// l_sil: r_i = SDF(pi(X_c)) - target_i, px (gate gate_sil_px); a point projected onto an
+// occluded pixel is unavailable (its silhouette is hidden, not absent).
 TermEvaluation EvaluateSilhouette(const FrameData& frame, const Correspondences& set,
                                   const Sim3d& cam_from_obj, const TermScales& scales,
                                   bool with_derivatives);

@@ -8,6 +8,7 @@ grcpose_module(track_temporal
 # the Tracker that ties it to the temporal parts.
 grcpose_module(track
   SOURCES candidate.cc observation.cc geocorr_matcher.cc fgh_solver.cc emission.cc
-          frame_estimator.cc mask_predictor.cc object_model.cc tracker.cc multi_tracker.cc
+          frame_estimator.cc mask_predictor.cc object_model.cc occlusion_hint.cc tracker.cc
+          multi_tracker.cc
   DEPS grcpose_track_temporal grcpose_refine grcpose_features grcpose_render grcpose_solvers grcpose_mesh
        grcpose_geometry grcpose_core opencv_imgproc)

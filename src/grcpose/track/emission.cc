@@ -71,6 +71,21 @@ void EmissionScorer::SetFrame(const FrameInput& frame, const Observation& obs,
   roi_mask_ = mask_roi > 0;
   roi_mask_ /= 255;
   roi_mask_area_ = cv::countNonZero(roi_mask_);
+  roi_occluded_.release();
+  use_centre_ = true;
+  if (!frame.occluded.empty()) {
+    cv::Mat occluded_roi;
+    cv::remap(frame.occluded, occluded_roi, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+              0);
+    roi_occluded_ = (occluded_roi > 0) & (roi_mask_ == 0);
+    roi_occluded_ /= 255;
+    // An occluder next to the mask shifts its centroid: the centre term is not evidence then.
+    cv::Mat grown;
+    cv::dilate(roi_mask_, grown, cv::Mat());
+    const int touching = cv::countNonZero(grown & roi_occluded_);
+    if (touching > 0) use_centre_ = false;
+    if (cv::countNonZero(roi_occluded_) == 0) roi_occluded_.release();
+  }
   use_depth_ = frame.depth_kind == DepthKind::kMeasured && !frame.depth.empty();
   if (use_depth_) {
     cv::remap(frame.depth, roi_depth_, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
@@ -102,7 +117,8 @@ CandidateResiduals EmissionScorer::Score(const Sim3d& cam_from_obj, double suppo
     r.centre_px = 1000.0;
   }
   const unsigned outputs = kRenderDepth | kRenderMask | (use_colour_ ? kRenderColor : 0u);
-  const RenderBuffers buffers = Render({RenderItem{&mesh_, cam_from_obj, 1}}, roi_camera_, outputs, render_options_);
+  const RenderBuffers buffers =
+      Render({RenderItem{&mesh_, cam_from_obj, 1}}, roi_camera_, outputs, render_options_);
   const int n = options_.roi_size;
   int rendered = 0, overlap = 0, occluded = 0, depth_count = 0, chroma_count = 0;
   double depth_sum = 0, chroma_sum = 0;
@@ -112,10 +128,12 @@ CandidateResiduals EmissionScorer::Score(const Sim3d& cam_from_obj, double suppo
     const float* rz = buffers.depth.ptr<float>(y);
     const uint8_t* om = roi_mask_.ptr<uint8_t>(y);
     const float* oz = use_depth_ ? roi_depth_.ptr<float>(y) : nullptr;
+    const uint8_t* hidden = roi_occluded_.empty() ? nullptr : roi_occluded_.ptr<uint8_t>(y);
     for (int x = 0; x < n; ++x) {
       if (rz[x] <= 0) continue;
       const bool observed = om[x] != 0;
-      if (!observed && oz != nullptr && oz[x] > 0 && oz[x] < rz[x] - margin) {
+      if (!observed && ((oz != nullptr && oz[x] > 0 && oz[x] < rz[x] - margin) ||
+                        (hidden != nullptr && hidden[x] != 0))) {
         ++occluded;  // something is in front of the rendered surface: not evidence against it
         continue;
       }
@@ -136,7 +154,8 @@ CandidateResiduals EmissionScorer::Score(const Sim3d& cam_from_obj, double suppo
     }
   }
   r.mask_f1 = rendered + roi_mask_area_ > 0 ? 2.0 * overlap / (rendered + roi_mask_area_) : 0.0;
-  r.visible_ratio = std::clamp(static_cast<double>(roi_mask_area_) / std::max(1, rendered + occluded), 0.0, 1.0);
+  r.visible_ratio =
+      std::clamp(static_cast<double>(roi_mask_area_) / std::max(1, rendered + occluded), 0.0, 1.0);
   r.overlap_fraction = roi_mask_area_ > 0 ? static_cast<double>(overlap) / roi_mask_area_ : 0.0;
   if (use_depth_) {
     r.depth_used = true;
@@ -146,12 +165,15 @@ CandidateResiduals EmissionScorer::Score(const Sim3d& cam_from_obj, double suppo
     const int count = depth_count + missing;
     r.depth_residual = count > 0 ? total / count / diameter_m_ : options_.depth_clip_rel;
   }
-  if (chroma_count > 0) r.chroma_residual = chroma_sum / chroma_count;
-  else if (use_colour_) r.chroma_residual = 0.5;
+  if (chroma_count > 0)
+    r.chroma_residual = chroma_sum / chroma_count;
+  else if (use_colour_)
+    r.chroma_residual = 0.5;
   return r;
 }
 
-std::vector<double> EmissionScorer::Combine(const std::vector<CandidateResiduals>& residuals) const {
+std::vector<double> EmissionScorer::Combine(
+    const std::vector<CandidateResiduals>& residuals) const {
   const size_t k = residuals.size();
   std::vector<double> f1(k), depth(k), chroma(k), centre(k), support(k);
   for (size_t h = 0; h < k; ++h) {
@@ -168,8 +190,8 @@ std::vector<double> EmissionScorer::Combine(const std::vector<CandidateResiduals
   const auto z_support = RobustZ(support, options_.floor_support);
   std::vector<double> e(k);
   for (size_t h = 0; h < k; ++h) {
-    e[h] = options_.w_f1 * z_f1[h] + options_.w_support * z_support[h] -
-           options_.w_centre * z_centre[h];
+    e[h] = options_.w_f1 * z_f1[h] + options_.w_support * z_support[h];
+    if (use_centre_) e[h] -= options_.w_centre * z_centre[h];
     if (use_depth_) e[h] -= options_.w_depth * z_depth[h];
     if (use_colour_) e[h] -= options_.w_chroma * z_chroma[h];
   }

@@ -13,18 +13,21 @@ namespace grcpose {
 
 // Emission e_t(h) (paper §3.3): each candidate is rendered into a region of interest around the
 // observed mask and compared with the frame. Raw residuals per candidate:
-//   mask F1 against the observed (visible) mask, occlusion-aware with measured depth;
+//   mask F1 against the observed (visible) mask, occlusion-aware: a rendered pixel outside the
+//   mask is not counted against a pose where measured depth shows something in front of it or
+//   FrameInput::occluded marks it;
 //   normalised depth residual (measured depth only: proxy geometry never enters dense terms);
 //   chromaticity residual (when the mesh has colour);
-//   image-centre displacement (projected object centre vs mask centroid, px).
+//   image-centre displacement (projected object centre vs mask centroid, px; left out when
+//   FrameInput::occluded touches the mask, since an occluder moves the visible centroid).
 // They are robustly standardised across the frame's candidates (median / MAD with floors) and
 // combined as e = w_f1 z(F1) - w_depth z(depth) - w_chroma z(chroma) - w_centre z(centre)
 //                + w_support z(match mass).
 struct EmissionOptions {
-  int roi_size = 64;          // ROI render resolution (square)
-  double roi_enlarge = 1.35;  // ROI side = enlarge * max(mask bbox side, projected size)
-  double depth_clip_rel = 0.3;       // depth residual clipped at this * diameter per pixel
-  double occlusion_margin_rel = 0.1; // observed depth this much (* d) in front = occluder
+  int roi_size = 64;                  // ROI render resolution (square)
+  double roi_enlarge = 1.35;          // ROI side = enlarge * max(mask bbox side, projected size)
+  double depth_clip_rel = 0.3;        // depth residual clipped at this * diameter per pixel
+  double occlusion_margin_rel = 0.1;  // observed depth this much (* d) in front = occluder
   double w_f1 = 1.0, w_depth = 1.0, w_chroma = 0.5, w_centre = 0.25, w_support = 0.25;
   // MAD floors keep z-scores bounded when candidates agree.
   double floor_f1 = 0.03, floor_depth = 0.02, floor_chroma = 0.01, floor_centre_px = 2.0,
@@ -33,13 +36,13 @@ struct EmissionOptions {
 };
 
 struct CandidateResiduals {
-  double mask_f1 = 0;         // [0, 1]
-  double depth_residual = 0;  // mean |dz| / d over overlapping pixels, clipped; 0 if no depth
-  double chroma_residual = 0; // mean |chroma diff| over overlap; 0 without colour
+  double mask_f1 = 0;          // [0, 1]
+  double depth_residual = 0;   // mean |dz| / d over overlapping pixels, clipped; 0 if no depth
+  double chroma_residual = 0;  // mean |chroma diff| over overlap; 0 without colour
   double centre_px = 0;
-  double support = 0;         // match mass from the matcher
-  double overlap_fraction = 0;// rendered-and-observed pixels / observed pixels
-  double visible_ratio = 0;   // observed pixels / rendered silhouette pixels, in [0, 1]
+  double support = 0;           // match mass from the matcher
+  double overlap_fraction = 0;  // rendered-and-observed pixels / observed pixels
+  double visible_ratio = 0;     // observed pixels / rendered silhouette pixels, in [0, 1]
   bool depth_used = false;
 };
 
@@ -61,11 +64,12 @@ class EmissionScorer {
   PinholeCamera camera_;
   double x0_ = 0, y0_ = 0, side_ = 1;
   PinholeCamera roi_camera_;
-  cv::Mat roi_mask_;    // CV_8U 0/1
-  cv::Mat roi_depth_;   // CV_32F metres, 0 invalid
-  cv::Mat roi_chroma_;  // CV_32FC2 (r, g) chromaticity
+  cv::Mat roi_mask_;      // CV_8U 0/1
+  cv::Mat roi_depth_;     // CV_32F metres, 0 invalid
+  cv::Mat roi_chroma_;    // CV_32FC2 (r, g) chromaticity
+  cv::Mat roi_occluded_;  // CV_8U 0/1 (FrameInput::occluded), empty when none
   int roi_mask_area_ = 0;
-  bool use_depth_ = false, use_colour_ = false;
+  bool use_depth_ = false, use_colour_ = false, use_centre_ = true;
   double diameter_m_ = 1;
   Vec2 mask_centroid_ = Vec2::Zero();
 };

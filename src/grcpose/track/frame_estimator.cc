@@ -448,6 +448,7 @@ void RefineModes(const FrameContext& ctx, int num_modes, const std::vector<int>&
   RefineInput in;
   in.camera = ctx.frame.camera;
   in.mask = ctx.obs.mask;
+  in.occluded = ctx.frame.occluded;
   if (measured) in.depth = ctx.frame.depth;
   in.bgr = ctx.frame.bgr;
   in.mesh = &ctx.render_mesh;

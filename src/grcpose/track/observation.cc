@@ -9,9 +9,12 @@ namespace grcpose {
 
 const char* DepthKindName(DepthKind kind) {
   switch (kind) {
-    case DepthKind::kNone: return "none";
-    case DepthKind::kMeasured: return "measured";
-    case DepthKind::kProxy: return "proxy";
+    case DepthKind::kNone:
+      return "none";
+    case DepthKind::kMeasured:
+      return "measured";
+    case DepthKind::kProxy:
+      return "proxy";
   }
   return "?";
 }
@@ -25,10 +28,15 @@ std::string ObservationOptions::Validate() const {
 std::string ValidateFrame(const FrameInput& frame) {
   if (const std::string e = frame.camera.Validate(); !e.empty()) return e;
   const cv::Size size(frame.camera.width, frame.camera.height);
-  if (frame.bgr.empty() || frame.bgr.type() != CV_8UC3) return "colour image missing or not 8-bit BGR";
+  if (frame.bgr.empty() || frame.bgr.type() != CV_8UC3)
+    return "colour image missing or not 8-bit BGR";
   if (frame.bgr.size() != size) return "colour image size does not match the camera";
   if (!frame.mask.empty() && (frame.mask.type() != CV_8U || frame.mask.size() != size)) {
     return "mask must be 8-bit single channel of the image size";
+  }
+  if (!frame.occluded.empty() &&
+      (frame.occluded.type() != CV_8U || frame.occluded.size() != size)) {
+    return "occlusion mask must be 8-bit single channel of the image size";
   }
   if (!frame.depth.empty() && (frame.depth.type() != CV_32F || frame.depth.size() != size)) {
     return "depth must be float metres of the image size";
@@ -47,8 +55,8 @@ Observation BuildObservation(const FrameInput& frame, const DenseDescriptors& de
   obs.camera = frame.camera;
   obs.cam_from_world = frame.cam_from_world;
   obs.world_from_cam = frame.cam_from_world.Inverse();
-  obs.depth_kind = frame.depth.empty() && frame.points_in_world.empty() ? DepthKind::kNone
-                                                                         : frame.depth_kind;
+  obs.depth_kind =
+      frame.depth.empty() && frame.points_in_world.empty() ? DepthKind::kNone : frame.depth_kind;
   const int width = frame.camera.width, height = frame.camera.height;
   obs.mask = cv::Mat::zeros(height, width, CV_8U);
   if (!frame.mask.empty()) obs.mask.setTo(255, frame.mask > 0);
@@ -76,7 +84,8 @@ Observation BuildObservation(const FrameInput& frame, const DenseDescriptors& de
   if (!obs.visible) return obs;
 
   // Stratified samples: a grid over the mask bbox with about num_samples occupied cells.
-  const double cell = std::max(1.0, std::sqrt(static_cast<double>(obs.mask_area) / options.num_samples));
+  const double cell =
+      std::max(1.0, std::sqrt(static_cast<double>(obs.mask_area) / options.num_samples));
   const int cells_x = static_cast<int>(std::ceil(obs.mask_bbox.width / cell));
   const int cells_y = static_cast<int>(std::ceil(obs.mask_bbox.height / cell));
   std::vector<cv::Point> in_cell;

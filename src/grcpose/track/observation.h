@@ -22,18 +22,24 @@ const char* DepthKindName(DepthKind kind);
 // One frame as the tracker receives it. Nothing here is kept after Step() returns.
 struct FrameInput {
   int frame_index = 0;
-  cv::Mat bgr;              // CV_8UC3
-  cv::Mat mask;             // CV_8U, nonzero = visible object pixels (may be empty or all zero)
+  cv::Mat bgr;   // CV_8UC3
+  cv::Mat mask;  // CV_8U, nonzero = visible object pixels (may be empty or all zero)
   PinholeCamera camera;
-  Sim3d cam_from_world;     // identity when the dataset has no camera poses
-  cv::Mat depth;            // CV_32F metres along +z, 0 = no reading; empty for RGB only
+  Sim3d cam_from_world;  // identity when the dataset has no camera poses
+  cv::Mat depth;         // CV_32F metres along +z, 0 = no reading; empty for RGB only
   DepthKind depth_kind = DepthKind::kNone;
-  cv::Mat points_in_world;  // optional CV_32FC3 point map (e.g. from .npy); used where depth is empty
+  cv::Mat
+      points_in_world;  // optional CV_32FC3 point map (e.g. from .npy); used where depth is empty
+  // Optional CV_8U, nonzero = pixels where the object may be hidden behind something (an
+  // occluder's mask): outside `mask` there, a rendered pixel of a pose is not evidence against
+  // it (emission and refinement). Without measured depth, which shows occluders by itself, the
+  // tracker fills it when the mask shrinks inside the silhouette it predicted (OcclusionHint).
+  cv::Mat occluded;
 };
 
 struct ObservationOptions {
-  int num_samples = 512;         // N_s scene samples inside the mask, stratified on a grid
-  int min_mask_pixels = 64;      // fewer visible pixels: the object counts as invisible
+  int num_samples = 512;     // N_s scene samples inside the mask, stratified on a grid
+  int min_mask_pixels = 64;  // fewer visible pixels: the object counts as invisible
   std::string Validate() const;
 };
 
@@ -43,19 +49,19 @@ struct Observation {
   PinholeCamera camera;
   Sim3d cam_from_world, world_from_cam;
   DepthKind depth_kind = DepthKind::kNone;
-  cv::Mat mask;        // CV_8U 0/255, full image
+  cv::Mat mask;  // CV_8U 0/255, full image
   int mask_area = 0;
   cv::Rect mask_bbox;
   Vec2 mask_centroid = Vec2::Zero();
-  bool visible = false;  // mask_area >= min_mask_pixels
+  bool visible = false;                  // mask_area >= min_mask_pixels
   std::optional<double> median_depth_m;  // over valid samples
 
-  std::vector<Vec2> pixels;            // u_j (continuous image coordinates, pixel centres)
-  std::vector<Vec3> points_in_cam;     // back-projected where v_j
-  std::vector<Vec3> points_in_world;   // p_j^w where v_j
-  std::vector<double> depths_m;        // d_j (0 where invalid)
-  std::vector<char> valid;             // v_j: a 3D point exists
-  Eigen::MatrixXf descriptors;         // f_j^s, N_s x C, rows L2-normalised (zero = none)
+  std::vector<Vec2> pixels;           // u_j (continuous image coordinates, pixel centres)
+  std::vector<Vec3> points_in_cam;    // back-projected where v_j
+  std::vector<Vec3> points_in_world;  // p_j^w where v_j
+  std::vector<double> depths_m;       // d_j (0 where invalid)
+  std::vector<char> valid;            // v_j: a 3D point exists
+  Eigen::MatrixXf descriptors;        // f_j^s, N_s x C, rows L2-normalised (zero = none)
   int num_valid = 0;
 
   size_t size() const { return pixels.size(); }

@@ -67,6 +67,7 @@ std::string TrackerOptions::Validate() const {
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) return "lost_confidence must be in [0, 1]";
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
+  if (const std::string e = occlusion_hint.Validate(); !e.empty()) return e;
   if (!(reacquire_confidence >= 0 && reacquire_confidence <= 1)) {
     return "reacquire_confidence must be in [0, 1]";
   }
@@ -140,7 +141,10 @@ RefineResult Tracker::RefineAgainst(const FrameInput& frame, const cv::Mat& mask
   }
   RefineInput in;
   in.camera = frame.camera;
-  if (mask_usable) in.mask = mask;
+  if (mask_usable) {
+    in.mask = mask;
+    in.occluded = frame.occluded;
+  }
   const bool measured = frame.depth_kind == DepthKind::kMeasured && !frame.depth.empty();
   if (measured) in.depth = frame.depth;
   if (options_.refine.use_color) in.bgr = frame.bgr;
@@ -164,6 +168,7 @@ void Tracker::ResetPosterior() {
 void Tracker::Reset() {
   ResetPosterior();
   previous_ = Previous{};
+  last_seen_map_confidence_ = 0;
 }
 
 std::vector<Sim3d> Tracker::Propagate(const Sim3d& world_motion,
@@ -334,6 +339,11 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
     }
   }
 
+  if (frame.occluded.empty()) {
+    state.frame.occluded = PredictOcclusion(state);
+    result.occlusion_hint = !state.frame.occluded.empty();
+  }
+
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
   const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
                                                        options_.refine.with_proxy_depth);
@@ -343,6 +353,24 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
   state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = state.mask_usable;
   return state;
+}
+
+cv::Mat Tracker::PredictOcclusion(const StepFrame& state) const {
+  const FrameInput& frame = state.frame;
+  if (!options_.occlusion_hint.enabled || frame.depth_kind == DepthKind::kMeasured || !last_pose_ ||
+      !previous_.valid || last_seen_map_confidence_ < options_.occlusion_hint.min_confidence ||
+      cv::countNonZero(state.mask) < options_.frame.observation.min_mask_pixels) {
+    return {};
+  }
+  const auto silhouette_at = [&](const Sim3d& world_motion) {
+    return RenderMesh(estimator_.render_mesh(), LastPoseMoved(frame, world_motion), frame.camera,
+                      kRenderMask)
+        .mask;
+  };
+  cv::Mat silhouette = silhouette_at(state.motion);
+  // The centroid motion follows the visible part: the object may as well not have moved.
+  if (state.centroid_motion) silhouette |= silhouette_at(Sim3d::Identity());
+  return OcclusionHint(state.mask, silhouette, options_.occlusion_hint);
 }
 
 // Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.
@@ -717,6 +745,7 @@ StepResult Tracker::Step(const FrameInput& input) {
   ReleaseMap(estimate, h_t, log_q, result);
   HandleLoss(estimate.visible, result);
   UpdatePoolState(result);
+  if (result.visible) last_seen_map_confidence_ = result.map_emission_confidence;
   LearnMaskColours(state, result);
   KeepPrevious(state, result);
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();

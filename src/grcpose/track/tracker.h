@@ -11,6 +11,7 @@
 #include "grcpose/track/frame_estimator.h"
 #include "grcpose/track/mask_predictor.h"
 #include "grcpose/track/object_model.h"
+#include "grcpose/track/occlusion_hint.h"
 #include "grcpose/track/pool_schedule.h"
 #include "grcpose/track/relative_motion.h"
 #include "grcpose/track/surface_memory.h"
@@ -101,6 +102,10 @@ struct TrackerOptions {
   // kept as one more candidate. Without it a fast-moving object with too few tracked corners
   // leaves every propagated candidate behind (tens of pixels per frame).
   bool centroid_motion_fallback = true;
+  // Without measured depth, a mask that shrinks inside the silhouette predicted from the last
+  // output marks the rest of that silhouette as possibly hidden (FrameInput::occluded, when the
+  // caller gave none): emission and refinement do not charge a pose for covering it.
+  OcclusionHintOptions occlusion_hint;
   // Loss handling: after this many consecutive frames below lost_confidence, the filter and the
   // memory reset so that re-acquisition starts from the emission alone.
   double lost_confidence = 0.15;
@@ -138,6 +143,7 @@ struct StepResult {
   MaskSource mask_source = MaskSource::kGiven;
   bool mask_reliable = true;        // false for a searched or unsupported predicted mask
   double mask_support = 1;          // MaskPrediction::support (1 for given masks)
+  bool occlusion_hint = false;      // the tracker marked part of the frame as possibly hidden
   cv::Mat mask;                     // the mask used (CV_8U 0/255); not kept in Finish()'s causal
   bool refine_mask_usable = false;  // the refinement used `mask` (given, or a reliable prediction)
   int num_candidates = 0;
@@ -228,6 +234,9 @@ class Tracker {
 
   // The stages of Step(), in order.
   StepFrame ObserveFrame(const FrameInput& input, StepResult& result) const;
+  // Without measured depth: the possibly hidden part of the silhouette predicted from the last
+  // output (OcclusionHint), or an empty Mat.
+  cv::Mat PredictOcclusion(const StepFrame& state) const;
   // For a frame without a mask (predict_missing_masks): its motion, then a predicted mask.
   // Returns whether the motion was estimated.
   bool PredictMissingMask(StepFrame& state, StepResult& result) const;
@@ -302,6 +311,8 @@ class Tracker {
   MaskPredictor mask_predictor_;
   Mesh refine_mesh_;  // SimplifyForRendering(object.mesh, refine.max_mesh_faces), when refining
   bool refine_mesh_closed_ = false;
+  // EmissionConfidence of the MAP of the last frame that saw the object (OcclusionHint's gate).
+  double last_seen_map_confidence_ = 0;
   int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
