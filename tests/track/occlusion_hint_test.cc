@@ -43,6 +43,22 @@ TEST(OcclusionHint, NoHintWhenTheMaskIsWholeOrElsewhereOrTheHintIsOff) {
   EXPECT_TRUE(OcclusionHint(half, cv::Mat()).empty());
 }
 
+// After the object was unseen its motion is unknown: the silhouette moves to hold the mask.
+TEST(OcclusionHint, ASearchedPlacementHoldsAMaskTheObjectMovedWith) {
+  const cv::Mat predicted = Silhouette();  // x 100..199
+  cv::Mat mask = cv::Mat::zeros(predicted.size(), CV_8U);
+  // The visible right half of the object, which moved 20 px to the right: 30% of it lies
+  // outside the (grown) prediction.
+  cv::rectangle(mask, cv::Rect(170, 80, 50, 80), cv::Scalar(255), cv::FILLED);
+  EXPECT_TRUE(OcclusionHint(mask, predicted).empty());
+  const cv::Mat hidden = OcclusionHint(mask, predicted, {}, true);
+  ASSERT_FALSE(hidden.empty());
+  EXPECT_EQ(cv::countNonZero(hidden & mask), 0);
+  // The left half, behind the occluder, is marked; nothing right of the moved silhouette is.
+  EXPECT_GT(cv::countNonZero(hidden(cv::Rect(125, 85, 40, 70))), 0.9 * 40 * 70);
+  EXPECT_EQ(cv::countNonZero(hidden(cv::Rect(226, 70, 40, 100))), 0);
+}
+
 TEST(OcclusionHintOptions, ValidateRejectsBadValues) {
   EXPECT_TRUE(OcclusionHintOptions{}.Validate().empty());
   OcclusionHintOptions o;

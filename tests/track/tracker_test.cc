@@ -92,6 +92,42 @@ TEST_P(TrackerTest, SurvivesFullOcclusionAndReacquiresWithinThreeFrames) {
   }
 }
 
+// The object slides at 8 mm per frame and is hidden for frames 6-9: while it is unseen the
+// track moves on at its velocity (coast_frames), instead of waiting where it was last seen.
+TEST_P(TrackerTest, CoastsThroughAnOcclusionAtTheObjectsVelocity) {
+  const auto pose_at = [](int t) {
+    Sim3d p = PoseAt(0);
+    p.translation += Vec3(0.008 * t, 0, 0);
+    return p;
+  };
+  const PinholeCamera camera = testing::TestCamera();
+  const int hidden_from = 6, hidden_to = 10;
+  double error_at_last_hidden[2] = {0, 0};
+  for (const int coast_frames : {0, 10}) {
+    TrackerOptions options;
+    options.frame.top_k = 24;
+    options.coast_frames = coast_frames;
+    Tracker tracker(options, object_, bank_, extractor_);
+    for (int t = 0; t < hidden_to; ++t) {
+      FrameInput frame = testing::RenderTestFrame(mesh_, pose_at(t), camera, t, GetParam());
+      if (t >= hidden_from) {
+        frame.mask.setTo(0);
+        frame.bgr.setTo(cv::Scalar(40, 160, 40));
+        if (!frame.depth.empty()) frame.depth.setTo(0.25f);
+      }
+      const StepResult s = tracker.Step(frame);
+      ASSERT_TRUE(s.cam_from_obj.AllFinite()) << "frame " << t;
+      if (t == hidden_to - 1) {
+        error_at_last_hidden[coast_frames > 0] =
+            TranslationDistance(s.cam_from_obj, pose_at(t) * object_.obj_from_mesh.Inverse());
+      }
+    }
+  }
+  // Standing still, it is 4 x 8 mm behind; coasting, within the velocity's error.
+  EXPECT_GT(error_at_last_hidden[0], 0.025);
+  EXPECT_LT(error_at_last_hidden[1], 0.5 * error_at_last_hidden[0]);
+}
+
 // A frame that cannot be read (here: NaN in K, which Step() rejects) is skipped: the posterior
 // is transported, the frames around it are tracked as well as without it, and nothing resets.
 TEST_P(TrackerTest, SkippedFramesCostOnlyThemselves) {

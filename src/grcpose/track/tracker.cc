@@ -68,6 +68,10 @@ std::string TrackerOptions::Validate() const {
   if (frames_to_reset < 1) return "frames_to_reset must be >= 1";
   if (const std::string e = mask.Validate(); !e.empty()) return e;
   if (const std::string e = occlusion_hint.Validate(); !e.empty()) return e;
+  if (coast_frames < 0) return "coast_frames must be >= 0";
+  if (!(max_velocity_rel >= 0 && max_velocity_rel <= 10)) {
+    return "max_velocity_rel must be in [0, 10]";
+  }
   if (!(reacquire_confidence >= 0 && reacquire_confidence <= 1)) {
     return "reacquire_confidence must be in [0, 1]";
   }
@@ -169,6 +173,9 @@ void Tracker::Reset() {
   ResetPosterior();
   previous_ = Previous{};
   last_seen_map_confidence_ = 0;
+  frames_unseen_ = 0;
+  last_seen_world_translation_.reset();
+  world_velocity_.setZero();
 }
 
 std::vector<Sim3d> Tracker::Propagate(const Sim3d& world_motion,
@@ -339,6 +346,12 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
     }
   }
 
+  if (!result.motion.edge.Valid() && !state.centroid_motion) {
+    if (const std::optional<Sim3d> coast = CoastingMotion(state)) {
+      state.motion = *coast;
+      state.coasting = true;
+    }
+  }
   if (frame.occluded.empty()) {
     state.frame.occluded = PredictOcclusion(state);
     result.occlusion_hint = !state.frame.occluded.empty();
@@ -353,6 +366,33 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
   state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = state.mask_usable;
   return state;
+}
+
+std::optional<Sim3d> Tracker::CoastingMotion(const StepFrame& state) const {
+  const bool unseen = cv::countNonZero(state.mask) < options_.frame.observation.min_mask_pixels;
+  if (options_.coast_frames <= 0 || !previous_.valid || !last_pose_ ||
+      !last_seen_world_translation_ || frames_unseen_ >= options_.coast_frames ||
+      (!unseen && frames_unseen_ == 0)) {
+    return std::nullopt;
+  }
+  Sim3d motion = Sim3d::Identity();
+  motion.translation = world_velocity_;
+  return motion;
+}
+
+void Tracker::UpdateVelocity(const FrameInput& frame, const StepResult& result) {
+  if (!result.visible || !result.has_pose) return;
+  const Vec3 world_translation = (frame.cam_from_world.Inverse() * result.cam_from_obj).translation;
+  if (last_seen_world_translation_ && frames_unseen_ == 0 && !result.reset) {
+    Vec3 step = world_translation - *last_seen_world_translation_;
+    const double max_step =
+        options_.max_velocity_rel * object_.diameter_m * result.cam_from_obj.scale;
+    if (step.norm() > max_step) step *= max_step / step.norm();
+    world_velocity_ = 0.5 * world_velocity_ + 0.5 * step;
+  } else {
+    world_velocity_.setZero();
+  }
+  last_seen_world_translation_ = world_translation;
 }
 
 cv::Mat Tracker::PredictOcclusion(const StepFrame& state) const {
@@ -370,7 +410,9 @@ cv::Mat Tracker::PredictOcclusion(const StepFrame& state) const {
   cv::Mat silhouette = silhouette_at(state.motion);
   // The centroid motion follows the visible part: the object may as well not have moved.
   if (state.centroid_motion) silhouette |= silhouette_at(Sim3d::Identity());
-  return OcclusionHint(state.mask, silhouette, options_.occlusion_hint);
+  // After frames without the object its motion is unknown: the silhouette may move to hold
+  // the mask.
+  return OcclusionHint(state.mask, silhouette, options_.occlusion_hint, frames_unseen_ > 0);
 }
 
 // Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.
@@ -746,6 +788,8 @@ StepResult Tracker::Step(const FrameInput& input) {
   HandleLoss(estimate.visible, result);
   UpdatePoolState(result);
   if (result.visible) last_seen_map_confidence_ = result.map_emission_confidence;
+  UpdateVelocity(frame, result);
+  frames_unseen_ = result.visible ? 0 : frames_unseen_ + 1;
   LearnMaskColours(state, result);
   KeepPrevious(state, result);
   result.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();

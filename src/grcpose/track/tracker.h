@@ -102,6 +102,12 @@ struct TrackerOptions {
   // kept as one more candidate. Without it a fast-moving object with too few tracked corners
   // leaves every propagated candidate behind (tens of pixels per frame).
   bool centroid_motion_fallback = true;
+  // A frame that does not see the object (and the one where it reappears), with no motion edge,
+  // moves H_prop by the object's world velocity (the mean step of the last outputs, each at most
+  // max_velocity_rel diameters) for at most this many frames: a hand-held object keeps moving
+  // behind an occluder. 0: it stays where it was last seen.
+  int coast_frames = 10;
+  double max_velocity_rel = 0.5;
   // Without measured depth, a mask that shrinks inside the silhouette predicted from the last
   // output marks the rest of that silhouette as possibly hidden (FrameInput::occluded, when the
   // caller gave none): emission and refinement do not charge a pose for covering it.
@@ -221,6 +227,7 @@ class Tracker {
     Sim3d motion;                  // dG_{t-1 -> t}; when the edge is invalid, the centroid motion
                                    // (TrackerOptions::centroid_motion_fallback) or identity
     bool centroid_motion = false;  // `motion` is the centroid fallback
+    bool coasting = false;         // `motion` is the object's world velocity (coast_frames)
     bool mask_usable = false;      // the mask enters the refinements
     bool can_refine = false;
   };
@@ -237,6 +244,9 @@ class Tracker {
   // Without measured depth: the possibly hidden part of the silhouette predicted from the last
   // output (OcclusionHint), or an empty Mat.
   cv::Mat PredictOcclusion(const StepFrame& state) const;
+  // The world motion of a frame without a motion edge while the object is unseen (coast_frames).
+  std::optional<Sim3d> CoastingMotion(const StepFrame& state) const;
+  void UpdateVelocity(const FrameInput& frame, const StepResult& result);
   // For a frame without a mask (predict_missing_masks): its motion, then a predicted mask.
   // Returns whether the motion was estimated.
   bool PredictMissingMask(StepFrame& state, StepResult& result) const;
@@ -313,6 +323,11 @@ class Tracker {
   bool refine_mesh_closed_ = false;
   // EmissionConfidence of the MAP of the last frame that saw the object (OcclusionHint's gate).
   double last_seen_map_confidence_ = 0;
+  int frames_unseen_ = 0;  // consecutive frames before this one that did not see the object
+  // The object's world translation at the last frame that saw it, and its world velocity (m per
+  // frame, an exponential mean of the steps between consecutive seen frames).
+  std::optional<Vec3> last_seen_world_translation_;
+  Vec3 world_velocity_ = Vec3::Zero();
   int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
