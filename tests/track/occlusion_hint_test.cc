@@ -51,7 +51,7 @@ TEST(OcclusionHint, ASearchedPlacementHoldsAMaskTheObjectMovedWith) {
   // outside the (grown) prediction.
   cv::rectangle(mask, cv::Rect(170, 80, 50, 80), cv::Scalar(255), cv::FILLED);
   EXPECT_TRUE(OcclusionHint(mask, predicted).empty());
-  const cv::Mat hidden = OcclusionHint(mask, predicted, {}, true);
+  const cv::Mat hidden = OcclusionHint(mask, predicted, {}, 1);
   ASSERT_FALSE(hidden.empty());
   EXPECT_EQ(cv::countNonZero(hidden & mask), 0);
   // The left half, behind the occluder, is marked; nothing right of the moved silhouette is.

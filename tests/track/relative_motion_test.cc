@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 #include "grcpose/core/error.h"
+#include "grcpose/geometry/so3.h"
 #include "testing/testing.h"
 
 namespace grcpose {
@@ -305,6 +307,20 @@ void DiscAt(const PinholeCamera& camera, const Vec3& centre_in_cam, double radiu
                        static_cast<int>(std::lround(uv.y() - 0.5))),
              radius_px, cv::Scalar(255), cv::FILLED);
   depth->setTo(cv::Scalar(centre_in_cam.z()), *mask);
+}
+
+TEST(MotionDisplacementRel, MeasuresHowFarTheObjectOriginMoves) {
+  Sim3d world_from_obj;
+  world_from_obj.translation = Vec3(1.0, 0, 0);
+  EXPECT_DOUBLE_EQ(MotionDisplacementRel(Sim3d::Identity(), world_from_obj, 0.2), 0.0);
+  Sim3d shift;
+  shift.translation = Vec3(0, 0.4, 0);
+  EXPECT_NEAR(MotionDisplacementRel(shift, world_from_obj, 0.2), 2.0, 1e-12);
+  // 90 degrees about the world origin swings an object 1 m away by sqrt(2) m.
+  Sim3d turn;
+  turn.rotation = So3Exp(Vec3(0, 0, M_PI / 2));
+  EXPECT_NEAR(MotionDisplacementRel(turn, world_from_obj, 1.0), std::sqrt(2.0), 1e-9);
+  EXPECT_EQ(MotionDisplacementRel(shift, world_from_obj, 0.0), 0.0);
 }
 
 TEST(EstimateCentroidMotion, FollowsTheMaskInTheImageAndTheMeasuredDepth) {

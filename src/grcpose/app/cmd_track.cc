@@ -101,11 +101,6 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
       [&options](int64_t) { options.tracker.occlusion_hint.enabled = false; },
       "Ablation: without measured depth, a mask that shrinks inside the predicted silhouette is "
       "not read as partly occluded");
-  cmd->add_option("--occlusion-contour-agreement",
-                  options.tracker.occlusion_hint.min_contour_agreement,
-                  "Without measured depth, a shrunken mask is read as partly occluded only when at "
-                  "least this fraction of its boundary follows the predicted outline")
-      ->capture_default_str();
   cmd->add_option("--propagated", options.tracker.num_propagated,
                   "Previous high-posterior candidates moved into the next pool (H_prop; 0 = none)")
       ->capture_default_str();

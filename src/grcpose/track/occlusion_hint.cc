@@ -59,19 +59,6 @@ cv::Mat Disc(int radius) {
   return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
 }
 
-// The fraction of the mask's boundary pixels that lie on the outline of `grown` (the predicted
-// silhouette grown by `grow_px`): within grow_px + 3 px inside it and 3 px outside.
-double ContourAgreement(const cv::Mat& observed, const cv::Mat& grown, int grow_px) {
-  cv::Mat eroded, outer, inner;
-  cv::erode(observed, eroded, Disc(1));
-  const cv::Mat boundary = observed & ~eroded;
-  const int boundary_px = cv::countNonZero(boundary);
-  if (boundary_px == 0) return 0;
-  cv::dilate(grown, outer, Disc(3));
-  cv::erode(grown, inner, Disc(2 * grow_px + 3));
-  return static_cast<double>(cv::countNonZero(boundary & outer & ~inner)) / boundary_px;
-}
-
 }  // namespace
 
 std::string OcclusionHintOptions::Validate() const {
@@ -83,9 +70,6 @@ std::string OcclusionHintOptions::Validate() const {
   if (!(min_confidence >= 0 && min_confidence <= 1)) {
     return "occlusion_hint.min_confidence must be in [0, 1]";
   }
-  if (!(min_contour_agreement >= 0 && min_contour_agreement <= 1)) {
-    return "occlusion_hint.min_contour_agreement must be in [0, 1]";
-  }
   if (!(search_radius_rel >= 0 && search_radius_rel <= 2)) {
     return "occlusion_hint.search_radius_rel must be in [0, 2]";
   }
@@ -93,7 +77,7 @@ std::string OcclusionHintOptions::Validate() const {
 }
 
 cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
-                      const OcclusionHintOptions& options, bool search_placement) {
+                      const OcclusionHintOptions& options, int frames_unseen) {
   if (!options.enabled || mask.empty() || predicted_silhouette.size() != mask.size()) return {};
   const cv::Mat observed = mask > 0;
   const cv::Mat predicted = predicted_silhouette > 0;
@@ -109,9 +93,9 @@ cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
   }
   const int inside = cv::countNonZero(observed & grown);
   if (inside < options.min_inside * mask_area) {
-    if (!search_placement) return {};
-    const int search_radius =
-        static_cast<int>(options.search_radius_rel * std::max(box.width, box.height));
+    if (frames_unseen <= 0) return {};
+    const int search_radius = static_cast<int>(
+        options.search_radius_rel * std::min(frames_unseen, 4) * std::max(box.width, box.height));
     const cv::Rect grown_box = cv::boundingRect(grown);
     const std::optional<cv::Point> shift =
         BestPlacement(observed, grown, grown_box, search_radius, mask_area, options.min_inside);
@@ -121,10 +105,6 @@ cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
     cv::warpAffine(grown, moved, warp, grown.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
     if (cv::countNonZero(observed & moved) < options.min_inside * mask_area) return {};
     grown = moved;
-  }
-  if (options.min_contour_agreement > 0 &&
-      ContourAgreement(observed, grown, radius) < options.min_contour_agreement) {
-    return {};
   }
   cv::Mat hidden = grown & ~observed;
   return hidden;

@@ -18,27 +18,25 @@ struct OcclusionHintOptions {
   double max_area_ratio = 0.85;
   // ... and at least this fraction of the mask lies inside the (grown) silhouette.
   double min_inside = 0.8;
-  // At least this fraction of the mask's boundary follows the silhouette's outline: an occluder
-  // cuts the object, leaving the rest of its outline, while a mask that is whole but smaller
-  // than predicted (the prediction too near or turned wrong) has its boundary inside.
-  double min_contour_agreement = 0.0;
   // The silhouette is grown by this fraction of its bounding box's longer side (motion error).
   double grow_rel = 0.05;
   // The prediction is trusted only when the previous frame's MAP had at least this emission
   // confidence.
   double min_confidence = 0.5;
   // After frames without the object, when its motion is unknown, the silhouette may be moved
-  // in the image by up to this fraction of its bounding box's longer side to hold the mask.
+  // in the image by up to this fraction of its bounding box's longer side per unseen frame (at
+  // most 4) to hold the mask.
   double search_radius_rel = 0.5;
   std::string Validate() const;  // empty when valid
 };
 
 // The possibly hidden pixels (CV_8U 0/255: the grown predicted silhouette outside the mask), or
 // an empty Mat when the mask does not look occluded. `mask` and `predicted_silhouette` are
-// CV_8U of the same size, nonzero = object. With `search_placement`, a silhouette that does not
-// hold the mask where it is predicted is moved to the nearest place where it does (the
-// smallest image shift among those that hold the most of it).
+// CV_8U of the same size, nonzero = object. `frames_unseen`: how many frames before this one
+// did not see the object; from one on, a silhouette that does not hold the mask where it is
+// predicted is moved to the nearest place where it does (the smallest image shift among those
+// that hold the most of it), at most search_radius_rel of its size per unseen frame (up to 4).
 cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
-                      const OcclusionHintOptions& options = {}, bool search_placement = false);
+                      const OcclusionHintOptions& options = {}, int frames_unseen = 0);
 
 }  // namespace grcpose

@@ -538,4 +538,11 @@ std::optional<Sim3d> EstimateCentroidMotion(const RelativeMotionInput& input,
   return Sim3d{Mat3::Identity(), after - before, 1.0};
 }
 
+double MotionDisplacementRel(const Sim3d& world_motion, const Sim3d& world_from_obj,
+                             double diameter_m) {
+  if (!(diameter_m > 0)) return 0;
+  const Vec3 moved = (world_motion * world_from_obj).translation - world_from_obj.translation;
+  return moved.norm() / diameter_m;
+}
+
 }  // namespace grcpose

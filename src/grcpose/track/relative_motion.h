@@ -107,6 +107,12 @@ struct RelativeMotionReport {
 RelativeMotionReport EstimateRelativeMotion(const RelativeMotionInput& input,
                                             const RelativeMotionOptions& options = {});
 
+// How far world_motion moves the object's origin (world_from_obj), in units of diameter_m:
+// a plausibility check of an edge (Tracker drops edges beyond TrackerOptions::
+// max_edge_motion_rel). 0 for a non-positive diameter.
+double MotionDisplacementRel(const Sim3d& world_motion, const Sim3d& world_from_obj,
+                             double diameter_m);
+
 // A coarse translation-only motion for a frame whose edge is invalid (too few tracked corners on
 // a textureless or heavily occluded object, a jump too fast for LK): the object's centre moves
 // in the image as the mask's centroid does, and in depth as the median measured depth inside

@@ -69,6 +69,7 @@ std::string TrackerOptions::Validate() const {
   if (const std::string e = mask.Validate(); !e.empty()) return e;
   if (const std::string e = occlusion_hint.Validate(); !e.empty()) return e;
   if (coast_frames < 0) return "coast_frames must be >= 0";
+  if (!(max_edge_motion_rel >= 0)) return "max_edge_motion_rel must be >= 0";
   if (!(max_velocity_rel >= 0 && max_velocity_rel <= 10)) {
     return "max_velocity_rel must be in [0, 10]";
   }
@@ -233,7 +234,20 @@ RelativeMotionInput Tracker::MotionInput(const FrameInput& frame, const cv::Mat&
 RelativeMotionReport Tracker::EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
                                              const cv::Mat& cur_mask) const {
   if (!previous_.valid) return {};
-  return EstimateRelativeMotion(MotionInput(frame, gray, cur_mask), options_.motion);
+  RelativeMotionReport report =
+      EstimateRelativeMotion(MotionInput(frame, gray, cur_mask), options_.motion);
+  if (!report.edge.Valid() || !last_pose_ || options_.max_edge_motion_rel <= 0) return report;
+  // An edge that moves the object by more than max_edge_motion_rel diameters in one frame is a
+  // wrong fit (tracks on an occluder, a lift at a wrong estimate), not a motion.
+  const double moved_rel =
+      MotionDisplacementRel(report.Motion(), previous_.cam_from_world.Inverse() * *last_pose_,
+                            object_.diameter_m * last_pose_->scale);
+  if (moved_rel > options_.max_edge_motion_rel) {
+    report.message = "implausible motion: the object would move " + std::to_string(moved_rel) +
+                     " diameters in one frame";
+    report.edge = MotionEdge{};
+  }
+  return report;
 }
 
 cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
@@ -385,6 +399,13 @@ void Tracker::UpdateVelocity(const FrameInput& frame, const StepResult& result) 
   const Vec3 world_translation = (frame.cam_from_world.Inverse() * result.cam_from_obj).translation;
   if (last_seen_world_translation_ && frames_unseen_ == 0 && !result.reset) {
     Vec3 step = world_translation - *last_seen_world_translation_;
+    if (frame.depth_kind != DepthKind::kMeasured) {
+      // Without measured depth the distance along the line of sight is the least certain part
+      // of a pose (a partial mask reads as a farther object): it is not extrapolated.
+      const Sim3d world_from_cam = frame.cam_from_world.Inverse();
+      const Vec3 sight = (world_translation - world_from_cam.translation).normalized();
+      if (sight.allFinite()) step -= sight * sight.dot(step);
+    }
     const double max_step =
         options_.max_velocity_rel * object_.diameter_m * result.cam_from_obj.scale;
     if (step.norm() > max_step) step *= max_step / step.norm();
@@ -412,7 +433,7 @@ cv::Mat Tracker::PredictOcclusion(const StepFrame& state) const {
   if (state.centroid_motion) silhouette |= silhouette_at(Sim3d::Identity());
   // After frames without the object its motion is unknown: the silhouette may move to hold
   // the mask.
-  return OcclusionHint(state.mask, silhouette, options_.occlusion_hint, frames_unseen_ > 0);
+  return OcclusionHint(state.mask, silhouette, options_.occlusion_hint, frames_unseen_);
 }
 
 // Stage 3: each leading H_prop hypothesis follows the new frame by its own refinement.

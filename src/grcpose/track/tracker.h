@@ -102,10 +102,15 @@ struct TrackerOptions {
   // kept as one more candidate. Without it a fast-moving object with too few tracked corners
   // leaves every propagated candidate behind (tens of pixels per frame).
   bool centroid_motion_fallback = true;
+  // A motion edge that would move the object by more than this many diameters in one frame is
+  // dropped as a wrong fit (0: never): RGB only, edges lifted at a wrong estimate or fitted on
+  // a few tracks at an occluder reached metres per frame.
+  double max_edge_motion_rel = 1.0;
   // A frame that does not see the object (and the one where it reappears), with no motion edge,
   // moves H_prop by the object's world velocity (the mean step of the last outputs, each at most
-  // max_velocity_rel diameters) for at most this many frames: a hand-held object keeps moving
-  // behind an occluder. 0: it stays where it was last seen.
+  // max_velocity_rel diameters; without measured depth, across the line of sight only) for at
+  // most this many frames: a hand-held object keeps moving behind an occluder. 0: it stays
+  // where it was last seen.
   int coast_frames = 10;
   double max_velocity_rel = 0.5;
   // Without measured depth, a mask that shrinks inside the silhouette predicted from the last
