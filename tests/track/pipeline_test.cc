@@ -156,19 +156,21 @@ TEST(FghSolver, RejectsCandidatesWithoutSupport) {
   EXPECT_FALSE(r.sim.has_value());
 }
 
+// The observation of a test frame, with the built-in descriptors and a fixed sampling seed.
+Observation ObserveTestFrame(const FrameInput& frame) {
+  BuiltinDescriptorExtractor extractor;
+  const DenseDescriptors d = extractor.Extract(frame.bgr, frame.mask, 0);
+  Rng obs_rng(1);
+  return BuildObservation(frame, d, ObservationOptions{}, obs_rng);
+}
+
 TEST(Emission, RanksTruePoseFirstOnCleanFrame) {
   Rng rng(testing::TestSeed());
   const Mesh box = testing::MakeTexturedBox(rng, Vec3(0.08, 0.12, 0.05));
   const Sim3d truth = TruePose();
   const FrameInput frame =
       testing::RenderTestFrame(box, truth, testing::TestCamera(), 0, DepthKind::kMeasured);
-  Observation obs;
-  {
-    BuiltinDescriptorExtractor extractor;
-    const DenseDescriptors d = extractor.Extract(frame.bgr, frame.mask, 0);
-    Rng obs_rng(1);
-    obs = BuildObservation(frame, d, ObservationOptions{}, obs_rng);
-  }
+  const Observation obs = ObserveTestFrame(frame);
   ASSERT_TRUE(obs.visible);
   EmissionScorer scorer(EmissionOptions{}, box);
   scorer.SetFrame(frame, obs, 0.15);
@@ -203,13 +205,7 @@ TEST(Emission, OccludedPixelsAreNotEvidenceAgainstAPose) {
   frame.occluded = cv::Mat::zeros(frame.mask.size(), CV_8U);
   frame.occluded(right_half).setTo(255, frame.mask(right_half));
   frame.mask(right_half).setTo(0);
-  Observation obs;
-  {
-    BuiltinDescriptorExtractor extractor;
-    const DenseDescriptors d = extractor.Extract(frame.bgr, frame.mask, 0);
-    Rng obs_rng(1);
-    obs = BuildObservation(frame, d, ObservationOptions{}, obs_rng);
-  }
+  const Observation obs = ObserveTestFrame(frame);
   ASSERT_TRUE(obs.visible);
   // Farther by 40%, with its centre moved onto the visible half.
   Sim3d receded = truth;
