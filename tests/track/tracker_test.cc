@@ -117,6 +117,7 @@ TEST_P(TrackerTest, CoastsThroughAnOcclusionAtTheObjectsVelocity) {
       }
       const StepResult s = tracker.Step(frame);
       ASSERT_TRUE(s.cam_from_obj.AllFinite()) << "frame " << t;
+      EXPECT_EQ(s.coasting, coast_frames > 0 && t >= hidden_from) << "frame " << t;
       if (t == hidden_to - 1) {
         error_at_last_hidden[coast_frames > 0] =
             TranslationDistance(s.cam_from_obj, pose_at(t) * object_.obj_from_mesh.Inverse());

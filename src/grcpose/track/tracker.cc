@@ -363,7 +363,7 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
   if (!result.motion.edge.Valid() && !state.centroid_motion) {
     if (const std::optional<Sim3d> coast = CoastingMotion(state)) {
       state.motion = *coast;
-      state.coasting = true;
+      result.coasting = true;
     }
   }
   if (frame.occluded.empty()) {

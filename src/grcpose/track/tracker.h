@@ -155,6 +155,7 @@ struct StepResult {
   bool mask_reliable = true;        // false for a searched or unsupported predicted mask
   double mask_support = 1;          // MaskPrediction::support (1 for given masks)
   bool occlusion_hint = false;      // the tracker marked part of the frame as possibly hidden
+  bool coasting = false;            // H_prop moved by the object's velocity (object unseen)
   cv::Mat mask;                     // the mask used (CV_8U 0/255); not kept in Finish()'s causal
   bool refine_mask_usable = false;  // the refinement used `mask` (given, or a reliable prediction)
   int num_candidates = 0;
@@ -230,9 +231,9 @@ class Tracker {
     cv::Mat mask;  // 0/255, zeros when there is none
     DenseDescriptors descriptors;
     Sim3d motion;                  // dG_{t-1 -> t}; when the edge is invalid, the centroid motion
-                                   // (TrackerOptions::centroid_motion_fallback) or identity
+                                   // (TrackerOptions::centroid_motion_fallback), the coasting
+                                   // velocity (coast_frames) or identity
     bool centroid_motion = false;  // `motion` is the centroid fallback
-    bool coasting = false;         // `motion` is the object's world velocity (coast_frames)
     bool mask_usable = false;      // the mask enters the refinements
     bool can_refine = false;
   };
