@@ -129,6 +129,36 @@ TEST_P(TrackerTest, CoastsThroughAnOcclusionAtTheObjectsVelocity) {
   EXPECT_LT(error_at_last_hidden[1], 0.5 * error_at_last_hidden[0]);
 }
 
+// RGB only, an occluder covers the right half of a static object from frame 5 on: the tracker
+// marks the hidden half (StepResult::occlusion_hint) and keeps the object's distance, instead of
+// fitting the half mask with a farther object.
+TEST_F(TrackerTest, MarksAnOccluderThatCutsTheMaskRgbOnly) {
+  TrackerOptions options;
+  options.frame.top_k = 24;
+  Tracker tracker(options, object_, bank_, extractor_);
+  const PinholeCamera camera = testing::TestCamera();
+  const Sim3d truth = PoseAt(0);
+  const Sim3d truth_in_obj = truth * object_.obj_from_mesh.Inverse();
+  for (int t = 0; t < 10; ++t) {
+    FrameInput frame = testing::RenderTestFrame(mesh_, truth, camera, t, DepthKind::kNone);
+    if (t >= 5) {
+      const cv::Rect box = cv::boundingRect(frame.mask);
+      const cv::Rect right(box.x + box.width / 2, 0, frame.mask.cols - box.x - box.width / 2,
+                           frame.mask.rows);
+      frame.mask(right).setTo(0);
+      frame.bgr(right).setTo(cv::Scalar(40, 160, 40));
+    }
+    const StepResult s = tracker.Step(frame);
+    ASSERT_TRUE(s.cam_from_obj.AllFinite());
+    if (t < 5) EXPECT_FALSE(s.occlusion_hint) << "frame " << t;
+    if (t >= 5) {
+      EXPECT_TRUE(s.occlusion_hint) << "frame " << t;
+      EXPECT_NEAR(s.cam_from_obj.translation.z() / truth_in_obj.translation.z(), 1.0, 0.08)
+          << "frame " << t;
+    }
+  }
+}
+
 // A frame that cannot be read (here: NaN in K, which Step() rejects) is skipped: the posterior
 // is transported, the frames around it are tracked as well as without it, and nothing resets.
 TEST_P(TrackerTest, SkippedFramesCostOnlyThemselves) {
