@@ -341,6 +341,7 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
   result.ms_descriptors = MsSince(t0);
   state.mask =
       frame.mask.empty() ? cv::Mat::zeros(state.gray.size(), CV_8U) : cv::Mat(frame.mask > 0);
+  state.mask_visible = cv::countNonZero(state.mask) >= options_.frame.observation.min_mask_pixels;
 
   // Relative motion dG_{t-1 -> t} from scene alignment.
   t0 = Clock::now();
@@ -374,19 +375,17 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
   const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
                                                        options_.refine.with_proxy_depth);
-  state.mask_usable = refine_on &&
-                      cv::countNonZero(state.mask) >= options_.frame.observation.min_mask_pixels &&
-                      MaskTrustOf(result) != MaskTrust::kUntrusted;
+  state.mask_usable =
+      refine_on && state.mask_visible && MaskTrustOf(result) != MaskTrust::kUntrusted;
   state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = state.mask_usable;
   return state;
 }
 
 std::optional<Sim3d> Tracker::CoastingMotion(const StepFrame& state) const {
-  const bool unseen = cv::countNonZero(state.mask) < options_.frame.observation.min_mask_pixels;
   if (options_.coast_frames <= 0 || !previous_.valid || !last_pose_ ||
       !last_seen_world_translation_ || frames_unseen_ >= options_.coast_frames ||
-      (!unseen && frames_unseen_ == 0)) {
+      (state.mask_visible && frames_unseen_ == 0)) {
     return std::nullopt;
   }
   Sim3d motion = Sim3d::Identity();
@@ -420,7 +419,7 @@ cv::Mat Tracker::PredictOcclusion(const StepFrame& state) const {
   const FrameInput& frame = state.frame;
   if (!options_.occlusion_hint.enabled || frame.depth_kind == DepthKind::kMeasured || !last_pose_ ||
       !previous_.valid || last_seen_map_confidence_ < options_.occlusion_hint.min_confidence ||
-      cv::countNonZero(state.mask) < options_.frame.observation.min_mask_pixels) {
+      !state.mask_visible) {
     return {};
   }
   const auto silhouette_at = [&](const Sim3d& world_motion) {

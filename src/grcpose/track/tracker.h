@@ -228,7 +228,8 @@ class Tracker {
   struct StepFrame {
     FrameInput frame;  // the input, with the predicted mask when none was given
     cv::Mat gray;
-    cv::Mat mask;  // 0/255, zeros when there is none
+    cv::Mat mask;               // 0/255, zeros when there is none
+    bool mask_visible = false;  // `mask` has at least min_mask_pixels pixels
     DenseDescriptors descriptors;
     Sim3d motion;                  // dG_{t-1 -> t}; when the edge is invalid, the centroid motion
                                    // (TrackerOptions::centroid_motion_fallback), the coasting
