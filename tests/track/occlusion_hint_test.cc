@@ -18,7 +18,7 @@ TEST(OcclusionHint, MarksThePartOfThePredictionAnOccluderCovers) {
   const cv::Mat predicted = Silhouette();
   cv::Mat mask = predicted.clone();
   mask(cv::Rect(150, 0, 170, 240)).setTo(0);  // an occluder hides the right half
-  const cv::Mat hidden = OcclusionHint(mask, predicted);
+  const cv::Mat hidden = OcclusionHint(mask, predicted).hidden;
   ASSERT_FALSE(hidden.empty());
   EXPECT_EQ(cv::countNonZero(hidden & mask), 0);
   // The covered half, plus the grown border (5% of 100 px = 5 px) around the prediction.
@@ -51,8 +51,12 @@ TEST(OcclusionHint, ASearchedPlacementHoldsAMaskTheObjectMovedWith) {
   // outside the (grown) prediction.
   cv::rectangle(mask, cv::Rect(170, 80, 50, 80), cv::Scalar(255), cv::FILLED);
   EXPECT_TRUE(OcclusionHint(mask, predicted).empty());
-  const cv::Mat hidden = OcclusionHint(mask, predicted, {}, 1);
+  const OcclusionHintMask hint = OcclusionHint(mask, predicted, {}, 1);
+  const cv::Mat& hidden = hint.hidden;
   ASSERT_FALSE(hidden.empty());
+  // The object moved 20 px right; the placement search runs on a 4 px grid.
+  EXPECT_NEAR(hint.shift_px.x, 20, 4);
+  EXPECT_EQ(hint.shift_px.y, 0);
   EXPECT_EQ(cv::countNonZero(hidden & mask), 0);
   // The left half, behind the occluder, is marked; nothing right of the moved silhouette is.
   EXPECT_GT(cv::countNonZero(hidden(cv::Rect(125, 85, 40, 70))), 0.9 * 40 * 70);

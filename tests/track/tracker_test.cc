@@ -150,12 +150,59 @@ TEST_F(TrackerTest, MarksAnOccluderThatCutsTheMaskRgbOnly) {
     }
     const StepResult s = tracker.Step(frame);
     ASSERT_TRUE(s.cam_from_obj.AllFinite());
-    if (t < 5) EXPECT_FALSE(s.occlusion_hint) << "frame " << t;
+    if (t < 5) {
+      EXPECT_FALSE(s.occlusion_hint) << "frame " << t;
+    }
     if (t >= 5) {
       EXPECT_TRUE(s.occlusion_hint) << "frame " << t;
       EXPECT_NEAR(s.cam_from_obj.translation.z() / truth_in_obj.translation.z(), 1.0, 0.08)
           << "frame " << t;
     }
+  }
+}
+
+// RGB only, the object is hidden for three frames, in which it turns back, and reappears half
+// covered by an occluder, about 4 cm from where coasting puts it: H_prop moves to the placement of
+// the predicted silhouette that holds the mask (StepResult::hint_shift_px), and the track
+// keeps the object's distance instead of reading the half mask as a farther object (without
+// the move: 4.9 and 8.0 cm off in the two frames, 7% near and 14% far).
+TEST_F(TrackerTest, ReplacesItsPredictionWhereTheObjectReappearsHalfHidden) {
+  const auto pose_at = [](int t) {
+    Sim3d p = PoseAt(0);
+    p.translation += Vec3(t < 8 ? 0.008 * t : 0.064 - 0.04, 0, 0);
+    return p;
+  };
+  const PinholeCamera camera = testing::TestCamera();
+  TrackerOptions options;
+  options.frame.top_k = 24;
+  Tracker tracker(options, object_, bank_, extractor_);
+  for (int t = 0; t < 10; ++t) {
+    FrameInput frame = testing::RenderTestFrame(mesh_, pose_at(t), camera, t, DepthKind::kNone);
+    if (t >= 5 && t < 8) {
+      frame.mask.setTo(0);
+      frame.bgr.setTo(cv::Scalar(40, 160, 40));
+    } else if (t >= 8) {
+      const cv::Rect box = cv::boundingRect(frame.mask);
+      const cv::Rect right(box.x + box.width / 2, 0, frame.mask.cols - box.x - box.width / 2,
+                           frame.mask.rows);
+      frame.mask(right).setTo(0);
+      frame.bgr(right).setTo(cv::Scalar(40, 160, 40));
+    }
+    const StepResult s = tracker.Step(frame);
+    ASSERT_TRUE(s.cam_from_obj.AllFinite()) << "frame " << t;
+    if (t < 8) continue;
+    const Sim3d truth = pose_at(t) * object_.obj_from_mesh.Inverse();
+    if (t == 8) {
+      EXPECT_TRUE(s.occlusion_hint);
+      // Coasting predicts about 3 cm right of the last seen pose and the object is 0.8 cm left
+      // of it: the visible left half lies partly outside the predicted silhouette, which moves
+      // left (by the least shift that holds it, on a 4 px grid).
+      EXPECT_LT(s.hint_shift_px.x, -8);
+      EXPECT_GT(s.hint_shift_px.x, -60);
+      EXPECT_EQ(s.hint_shift_px.y, 0);
+    }
+    EXPECT_NEAR(s.cam_from_obj.translation.z() / truth.translation.z(), 1.0, 0.08) << "frame " << t;
+    EXPECT_LT(TranslationDistance(s.cam_from_obj, truth), 0.03) << "frame " << t;
   }
 }
 

@@ -101,6 +101,14 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
       [&options](int64_t) { options.tracker.occlusion_hint.enabled = false; },
       "Ablation: without measured depth, a mask that shrinks inside the predicted silhouette is "
       "not read as partly occluded");
+  cmd->add_option("--hint-predicted-masks", options.tracker.occlusion_hint.on_predicted_masks,
+                  "Read a mask the tracker predicted itself for occlusion too")
+      ->capture_default_str();
+  cmd->add_flag(
+      "--no-hint-placement",
+      [&options](int64_t) { options.tracker.occlusion_hint.move_track = false; },
+      "Ablation: where the object reappears partly hidden, the propagated hypotheses are not "
+      "moved to the placement of the predicted silhouette that holds the mask");
   cmd->add_option("--propagated", options.tracker.num_propagated,
                   "Previous high-posterior candidates moved into the next pool (H_prop; 0 = none)")
       ->capture_default_str();

@@ -76,8 +76,8 @@ std::string OcclusionHintOptions::Validate() const {
   return {};
 }
 
-cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
-                      const OcclusionHintOptions& options, int frames_unseen) {
+OcclusionHintMask OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
+                                const OcclusionHintOptions& options, int frames_unseen) {
   if (!options.enabled || mask.empty() || predicted_silhouette.size() != mask.size()) return {};
   const cv::Mat observed = mask > 0;
   const cv::Mat predicted = predicted_silhouette > 0;
@@ -91,6 +91,7 @@ cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
   if (radius > 0) {
     cv::dilate(predicted, grown, Disc(radius));
   }
+  cv::Point shift_px(0, 0);
   const int inside = cv::countNonZero(observed & grown);
   if (inside < options.min_inside * mask_area) {
     if (frames_unseen <= 0) return {};
@@ -105,9 +106,9 @@ cv::Mat OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_silhouette,
     cv::warpAffine(grown, moved, warp, grown.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
     if (cv::countNonZero(observed & moved) < options.min_inside * mask_area) return {};
     grown = moved;
+    shift_px = *shift;
   }
-  cv::Mat hidden = grown & ~observed;
-  return hidden;
+  return {grown & ~observed, shift_px};
 }
 
 }  // namespace grcpose

@@ -367,9 +367,17 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
       result.coasting = true;
     }
   }
-  if (frame.occluded.empty()) {
-    state.frame.occluded = PredictOcclusion(state);
-    result.occlusion_hint = !state.frame.occluded.empty();
+  if (frame.occluded.empty() &&
+      (result.mask_source == MaskSource::kGiven || options_.occlusion_hint.on_predicted_masks)) {
+    const OcclusionHintMask hint = PredictOcclusion(state);
+    state.frame.occluded = hint.hidden;
+    result.occlusion_hint = !hint.empty();
+    // Where the object reappears after unseen frames, H_prop follows the placement that holds
+    // its mask; coasting alone may have left it far from it.
+    if (!hint.empty() && hint.shift_px != cv::Point(0, 0) && options_.occlusion_hint.move_track) {
+      state.motion = ShiftedInImage(frame, state.motion, hint.shift_px);
+      result.hint_shift_px = hint.shift_px;
+    }
   }
 
   // The mask enters the refinement when it is given or a reliable prediction of a visible object.
@@ -415,7 +423,7 @@ void Tracker::UpdateVelocity(const FrameInput& frame, const StepResult& result) 
   last_seen_world_translation_ = world_translation;
 }
 
-cv::Mat Tracker::PredictOcclusion(const StepFrame& state) const {
+OcclusionHintMask Tracker::PredictOcclusion(const StepFrame& state) const {
   const FrameInput& frame = state.frame;
   if (!options_.occlusion_hint.enabled || frame.depth_kind == DepthKind::kMeasured || !last_pose_ ||
       !previous_.valid || last_seen_map_confidence_ < options_.occlusion_hint.min_confidence ||
@@ -699,6 +707,19 @@ void Tracker::KeepPrevious(const StepFrame& state, const StepResult& result) {
 
 Sim3d Tracker::LastPoseMoved(const FrameInput& frame, const Sim3d& world_motion) const {
   return frame.cam_from_world * (world_motion * (previous_.cam_from_world.Inverse() * *last_pose_));
+}
+
+Sim3d Tracker::ShiftedInImage(const FrameInput& frame, const Sim3d& world_motion,
+                              const cv::Point& shift_px) const {
+  const Vec3 centre_in_cam = LastPoseMoved(frame, world_motion).translation;
+  const std::optional<Vec2> uv = frame.camera.Project(centre_in_cam);
+  if (!uv) return world_motion;
+  const Vec3 moved_in_cam =
+      frame.camera.Unproject(*uv + Vec2(shift_px.x, shift_px.y), centre_in_cam.z());
+  const Sim3d world_from_cam = frame.cam_from_world.Inverse();
+  Sim3d shifted = world_motion;
+  shifted.translation += world_from_cam * moved_in_cam - world_from_cam * centre_in_cam;
+  return shifted;
 }
 
 FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<Sim3d>& propagated,

@@ -155,6 +155,7 @@ struct StepResult {
   bool mask_reliable = true;        // false for a searched or unsupported predicted mask
   double mask_support = 1;          // MaskPrediction::support (1 for given masks)
   bool occlusion_hint = false;      // the tracker marked part of the frame as possibly hidden
+  cv::Point hint_shift_px{0, 0};    // H_prop moved this far in the image to hold the mask
   bool coasting = false;            // H_prop moved by the object's velocity (object unseen)
   cv::Mat mask;                     // the mask used (CV_8U 0/255); not kept in Finish()'s causal
   bool refine_mask_usable = false;  // the refinement used `mask` (given, or a reliable prediction)
@@ -249,8 +250,12 @@ class Tracker {
   // The stages of Step(), in order.
   StepFrame ObserveFrame(const FrameInput& input, StepResult& result) const;
   // Without measured depth: the possibly hidden part of the silhouette predicted from the last
-  // output (OcclusionHint), or an empty Mat.
-  cv::Mat PredictOcclusion(const StepFrame& state) const;
+  // output (OcclusionHint), empty when none.
+  OcclusionHintMask PredictOcclusion(const StepFrame& state) const;
+  // `world_motion` followed by the translation that moves the predicted object (the last output
+  // moved by `world_motion`) by `shift_px` in this frame's image, at its predicted depth.
+  Sim3d ShiftedInImage(const FrameInput& frame, const Sim3d& world_motion,
+                       const cv::Point& shift_px) const;
   // The world motion of a frame without a motion edge while the object is unseen (coast_frames).
   std::optional<Sim3d> CoastingMotion(const StepFrame& state) const;
   void UpdateVelocity(const FrameInput& frame, const StepResult& result);
