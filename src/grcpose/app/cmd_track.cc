@@ -83,6 +83,9 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
   cmd->add_option("--render-faces", options.tracker.frame.max_render_faces,
                   "Faces of the simplified mesh that emission renders and mode refinement fits")
       ->capture_default_str();
+  cmd->add_option("--emission-colour-weight", options.tracker.frame.emission.w_chroma,
+                  "Weight of the chromaticity residual in the emission (meshes with colour)")
+      ->capture_default_str();
   cmd->add_flag(
       "--no-memory", [&options](int64_t) { options.tracker.use_memory = false; },
       "Ablation: no posterior-gated surface memory");

@@ -28,7 +28,17 @@ struct EmissionOptions {
   double roi_enlarge = 1.35;          // ROI side = enlarge * max(mask bbox side, projected size)
   double depth_clip_rel = 0.3;        // depth residual clipped at this * diameter per pixel
   double occlusion_margin_rel = 0.1;  // observed depth this much (* d) in front = occluder
-  double w_f1 = 1.0, w_depth = 1.0, w_chroma = 0.5, w_centre = 0.25, w_support = 0.25;
+  // Colour weighs as much as the silhouette: it is what tells apart poses whose silhouettes
+  // agree (a mug whose handle is hidden, a box turned by 180 degrees). Causal AR with 0.5 ->
+  // 1.0 (`--all-modes --threads 1`, synth hard 11 / 12 / 13 / 14, medium 7): RGB only 43.0 /
+  // 45.1 / 52.7 / 53.5 / 76.3 -> 45.1 / 49.7 / 52.2 / 52.9 / 79.0; metric CAD + depth 83.6 /
+  // 82.0 / 86.4 / 84.9 / 96.7 -> 84.6 / 82.2 / 86.1 / 85.0 / 97.8; generated mesh + depth
+  // (hard) 76.1 / 68.6 / 73.7 / 76.1 -> 80.8 / 74.1 / 73.4 / 74.9. With the first mask only
+  // (medium 7 / hard 11) RGB only 68.3 / 22.4 -> 69.3 / 21.0 and depth 94.4 / 58.6 -> 94.1 /
+  // 54.7. 2.0 scored higher still RGB only (46.7 / 50.3 / 53.1 / 54.1 / 79.3) but was not
+  // taken: the generator renders its colours with the very shading emission renders, closer
+  // than a real camera's colours are to a scanned or generated mesh's.
+  double w_f1 = 1.0, w_depth = 1.0, w_chroma = 1.0, w_centre = 0.25, w_support = 0.25;
   // MAD floors keep z-scores bounded when candidates agree.
   double floor_f1 = 0.03, floor_depth = 0.02, floor_chroma = 0.01, floor_centre_px = 2.0,
          floor_support = 0.05;
