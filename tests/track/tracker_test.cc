@@ -422,6 +422,29 @@ TEST(MaskPredictor, TheSearchRejectsALookAlikeOfTheWrongSizeInMetres) {
   EXPECT_GE(MaskIoU(near.mask, DiscMask({40, 60})), 0.8);
 }
 
+// Lost object, whole-image search: a look-alike twice as far whose size fits in pixels and in
+// square metres (radius 14 px at 1 m against 20 px at 0.5 m: 0.49 and 1.96 times the given
+// mask's areas) is not taken, since the object does not jump in depth while it is lost; with
+// the depth ratio unbounded it is.
+TEST(MaskPredictor, TheSearchRejectsALookAlikeFarBehindWhereTheObjectWasSeen) {
+  FrameInput far_frame = DiscFrame({});
+  far_frame.depth.setTo(2.0f);  // the wall behind, so that the blob's depth is its own
+  cv::circle(far_frame.bgr, {40, 60}, 14, kRed, cv::FILLED);
+  cv::circle(far_frame.depth, {40, 60}, 14, cv::Scalar(1.0f), cv::FILLED);
+  for (const bool bounded : {true, false}) {
+    MaskPredictorOptions options;
+    if (!bounded) options.search_max_depth_ratio = 100;
+    MaskPredictor predictor(options);
+    predictor.Observe(DiscFrame({{{80, 60}, 0.5f}}), DiscMask({80, 60}), true);
+    const MaskPrediction p = predictor.Predict(far_frame, {}, 0.1);
+    EXPECT_EQ(p.source == MaskSource::kSearched, !bounded);
+    EXPECT_EQ(cv::countNonZero(p.mask) > 0, !bounded);
+  }
+  MaskPredictorOptions bad;
+  bad.search_max_depth_ratio = 0.5;
+  EXPECT_FALSE(bad.Validate().empty());
+}
+
 // Refinement of the causal output (issue 14): on the moving box it tracks at least as well as
 // without it (mean errors within 10% plus 0.3 deg / 1 mm), stays finite and reports itself.
 TEST_P(TrackerTest, RefinementTracksAtLeastAsWellAsWithout) {

@@ -22,8 +22,11 @@ cv::Rect Padded(const cv::Rect& r, int pad, const cv::Size& size) {
 
 // Area in square metres that `mask` covers at the median measured depth inside it (a mask at
 // 1 / `scale` of the frame's resolution); 0 without depth readings there.
-double MetricArea(const FrameInput& frame, const cv::Mat& mask, int scale) {
-  if (frame.depth.empty() || frame.depth_kind != DepthKind::kMeasured) return 0;
+// Median measured depth (m) inside `mask` (`scale`: image pixels per mask pixel) and the
+// mask's pixel count; depth 0 without measured depth or with fewer than 8 valid pixels.
+std::pair<double, int> MedianMeasuredDepth(const FrameInput& frame, const cv::Mat& mask,
+                                           int scale) {
+  if (frame.depth.empty() || frame.depth_kind != DepthKind::kMeasured) return {0.0, 0};
   std::vector<float> z;
   int count = 0;
   for (int y = 0; y < mask.rows; ++y) {
@@ -37,9 +40,14 @@ double MetricArea(const FrameInput& frame, const cv::Mat& mask, int scale) {
       if (v > 0) z.push_back(v);
     }
   }
-  if (z.size() < 8) return 0;
+  if (z.size() < 8) return {0.0, count};
   std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
-  const double zm = z[z.size() / 2];
+  return {z[z.size() / 2], count};
+}
+
+// The mask's area in square metres at its median measured depth (0 when unknown).
+double MetricArea(const FrameInput& frame, const cv::Mat& mask, int scale) {
+  const auto [zm, count] = MedianMeasuredDepth(frame, mask, scale);
   return static_cast<double>(count) * scale * scale * zm * zm / (frame.camera.fx * frame.camera.fy);
 }
 
@@ -98,6 +106,7 @@ std::string MaskPredictorOptions::Validate() const {
   if (!(min_support >= 0 && min_support <= 1)) return "mask min_support must be in [0, 1]";
   if (min_pixels < 1) return "mask min_pixels must be >= 1";
   if (search_after_frames < 0) return "mask search_after_frames must be >= 0";
+  if (!(search_max_depth_ratio >= 1)) return "mask search_max_depth_ratio must be >= 1";
   if (!(search_max_metric_ratio >= search_min_area_ratio)) {
     return "mask search_max_metric_ratio must be >= search_min_area_ratio";
   }
@@ -202,6 +211,7 @@ void MaskPredictor::Observe(const FrameInput& frame, const cv::Mat& mask, bool g
     reference_area_ = area;
     if (const double a = MetricArea(frame, mask, 1); a > 0) reference_metric_area_ = a;
   }
+  if (const double z = MedianMeasuredDepth(frame, mask, 1).first; z > 0) last_depth_m_ = z;
   const double rate = colour_.Empty() ? 1.0 : (given ? 0.3 : options_.update_rate);
   colour_.Learn(frame.bgr, mask, 3 * options_.band_px, rate);
 }
@@ -356,10 +366,18 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
     // metres does not fit the object's (a look-alike further away or nearer) is rejected.
     const double mean_p = p_sum[c] / a;
     if (mean_p < 0.85) continue;
-    if (reference_metric_area_ > 0) {
-      const double metric = MetricArea(frame, labels == c, 2);
-      if (metric > 0 && (metric < options_.search_min_area_ratio * reference_metric_area_ ||
-                         metric > options_.search_max_metric_ratio * reference_metric_area_)) {
+    if (reference_metric_area_ > 0 || last_depth_m_ > 0) {
+      const cv::Mat blob = labels == c;
+      const double metric = MetricArea(frame, blob, 2);
+      if (reference_metric_area_ > 0 && metric > 0 &&
+          (metric < options_.search_min_area_ratio * reference_metric_area_ ||
+           metric > options_.search_max_metric_ratio * reference_metric_area_)) {
+        continue;
+      }
+      // Nor does an object jump in depth while it is lost.
+      const double z = MedianMeasuredDepth(frame, blob, 2).first;
+      if (last_depth_m_ > 0 && z > 0 &&
+          std::abs(std::log(z / last_depth_m_)) > std::log(options_.search_max_depth_ratio)) {
         continue;
       }
     }

@@ -36,6 +36,11 @@ struct MaskPredictorOptions {
   // [search_min_area_ratio, search_max_metric_ratio] of the given mask's (a look-alike at
   // another distance has a plausible pixel area but not a plausible size).
   double search_max_metric_ratio = 2.5;
+  // With measured depth, a searched blob's median depth is within this ratio of the object's
+  // depth in the last given or reliable mask: a look-alike on a wall 3.6x farther, of a
+  // plausible size in pixels and in metres, held the track for 14 frames (hard 11 scene 4,
+  // first mask only).
+  double search_max_depth_ratio = 1.5;
   // Silhouette pixels behind an occluder are left out of the support while at least this
   // fraction of the silhouette is seen.
   double min_visible_fraction = 0.15;
@@ -97,8 +102,9 @@ class MaskPredictor {
 
   MaskPredictorOptions options_;
   ColourModel colour_;
-  double reference_area_ = 0;                 // pixels of the last given mask
-  double reference_metric_area_ = 0;          // its area in m^2 (measured depth), 0 when unknown
+  double reference_area_ = 0;         // pixels of the last given mask
+  double reference_metric_area_ = 0;  // its area in m^2 (measured depth), 0 when unknown
+  double last_depth_m_ = 0;  // median measured depth in the last observed mask, 0 when unknown
   std::optional<cv::Point2d> last_centroid_;  // of the last given or reliable mask
 };
 
