@@ -20,8 +20,6 @@ cv::Rect Padded(const cv::Rect& r, int pad, const cv::Size& size) {
          cv::Rect(0, 0, size.width, size.height);
 }
 
-// Area in square metres that `mask` covers at the median measured depth inside it (a mask at
-// 1 / `scale` of the frame's resolution); 0 without depth readings there.
 // Median measured depth (m) inside `mask` (`scale`: image pixels per mask pixel) and the
 // mask's pixel count; depth 0 without measured depth or with fewer than 8 valid pixels.
 std::pair<double, int> MedianMeasuredDepth(const FrameInput& frame, const cv::Mat& mask,
@@ -45,10 +43,11 @@ std::pair<double, int> MedianMeasuredDepth(const FrameInput& frame, const cv::Ma
   return {z[z.size() / 2], count};
 }
 
-// The mask's area in square metres at its median measured depth (0 when unknown).
-double MetricArea(const FrameInput& frame, const cv::Mat& mask, int scale) {
-  const auto [zm, count] = MedianMeasuredDepth(frame, mask, scale);
-  return static_cast<double>(count) * scale * scale * zm * zm / (frame.camera.fx * frame.camera.fy);
+// Area in square metres of `count` mask pixels (at 1 / `scale` of the frame's resolution) at
+// depth `z_m`; 0 when the depth is unknown (0).
+double MetricArea(const FrameInput& frame, int count, int scale, double z_m) {
+  return static_cast<double>(count) * scale * scale * z_m * z_m /
+         (frame.camera.fx * frame.camera.fy);
 }
 
 // Depth range of the rendered surface (0 where nothing is rendered).
@@ -207,11 +206,10 @@ void MaskPredictor::Observe(const FrameInput& frame, const cv::Mat& mask, bool g
   if (area < options_.min_pixels) return;
   const cv::Moments m = cv::moments(mask, true);
   last_centroid_ = cv::Point2d(m.m10 / m.m00, m.m01 / m.m00);
-  if (given) {
-    reference_area_ = area;
-    if (const double a = MetricArea(frame, mask, 1); a > 0) reference_metric_area_ = a;
-  }
-  if (const double z = MedianMeasuredDepth(frame, mask, 1).first; z > 0) last_depth_m_ = z;
+  if (given) reference_area_ = area;
+  const auto [z_m, count] = MedianMeasuredDepth(frame, mask, 1);
+  if (given && z_m > 0) reference_metric_area_ = MetricArea(frame, count, 1, z_m);
+  if (z_m > 0) last_depth_m_ = z_m;
   const double rate = colour_.Empty() ? 1.0 : (given ? 0.3 : options_.update_rate);
   colour_.Learn(frame.bgr, mask, 3 * options_.band_px, rate);
 }
@@ -367,17 +365,16 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
     const double mean_p = p_sum[c] / a;
     if (mean_p < 0.85) continue;
     if (reference_metric_area_ > 0 || last_depth_m_ > 0) {
-      const cv::Mat blob = labels == c;
-      const double metric = MetricArea(frame, blob, 2);
+      const auto [z_m, count] = MedianMeasuredDepth(frame, labels == c, 2);
+      const double metric = MetricArea(frame, count, 2, z_m);
       if (reference_metric_area_ > 0 && metric > 0 &&
           (metric < options_.search_min_area_ratio * reference_metric_area_ ||
            metric > options_.search_max_metric_ratio * reference_metric_area_)) {
         continue;
       }
       // Nor does an object jump in depth while it is lost.
-      const double z = MedianMeasuredDepth(frame, blob, 2).first;
-      if (last_depth_m_ > 0 && z > 0 &&
-          std::abs(std::log(z / last_depth_m_)) > std::log(options_.search_max_depth_ratio)) {
+      if (last_depth_m_ > 0 && z_m > 0 &&
+          std::abs(std::log(z_m / last_depth_m_)) > std::log(options_.search_max_depth_ratio)) {
         continue;
       }
     }
