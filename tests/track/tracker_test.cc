@@ -129,6 +129,16 @@ TEST_P(TrackerTest, CoastsThroughAnOcclusionAtTheObjectsVelocity) {
   EXPECT_LT(error_at_last_hidden[1], 0.5 * error_at_last_hidden[0]);
 }
 
+// An occluder (green, no mask) covers the right half of the object's mask and everything
+// right of it.
+void HideRightHalf(FrameInput& frame) {
+  const cv::Rect box = cv::boundingRect(frame.mask);
+  const cv::Rect right(box.x + box.width / 2, 0, frame.mask.cols - box.x - box.width / 2,
+                       frame.mask.rows);
+  frame.mask(right).setTo(0);
+  frame.bgr(right).setTo(cv::Scalar(40, 160, 40));
+}
+
 // RGB only, an occluder covers the right half of a static object from frame 5 on: the tracker
 // marks the hidden half (StepResult::occlusion_hint) and keeps the object's distance, instead of
 // fitting the half mask with a farther object.
@@ -142,11 +152,7 @@ TEST_F(TrackerTest, MarksAnOccluderThatCutsTheMaskRgbOnly) {
   for (int t = 0; t < 10; ++t) {
     FrameInput frame = testing::RenderTestFrame(mesh_, truth, camera, t, DepthKind::kNone);
     if (t >= 5) {
-      const cv::Rect box = cv::boundingRect(frame.mask);
-      const cv::Rect right(box.x + box.width / 2, 0, frame.mask.cols - box.x - box.width / 2,
-                           frame.mask.rows);
-      frame.mask(right).setTo(0);
-      frame.bgr(right).setTo(cv::Scalar(40, 160, 40));
+      HideRightHalf(frame);
     }
     const StepResult s = tracker.Step(frame);
     ASSERT_TRUE(s.cam_from_obj.AllFinite());
@@ -182,11 +188,7 @@ TEST_F(TrackerTest, ReplacesItsPredictionWhereTheObjectReappearsHalfHidden) {
       frame.mask.setTo(0);
       frame.bgr.setTo(cv::Scalar(40, 160, 40));
     } else if (t >= 8) {
-      const cv::Rect box = cv::boundingRect(frame.mask);
-      const cv::Rect right(box.x + box.width / 2, 0, frame.mask.cols - box.x - box.width / 2,
-                           frame.mask.rows);
-      frame.mask(right).setTo(0);
-      frame.bgr(right).setTo(cv::Scalar(40, 160, 40));
+      HideRightHalf(frame);
     }
     const StepResult s = tracker.Step(frame);
     ASSERT_TRUE(s.cam_from_obj.AllFinite()) << "frame " << t;
