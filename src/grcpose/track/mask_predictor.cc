@@ -364,7 +364,7 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
     // metres does not fit the object's (a look-alike further away or nearer) is rejected.
     const double mean_p = p_sum[c] / a;
     if (mean_p < 0.85) continue;
-    if (reference_metric_area_ > 0 || last_depth_m_ > 0) {
+    if (last_depth_m_ > 0) {  // set whenever reference_metric_area_ is
       const auto [z_m, count] = MedianMeasuredDepth(frame, labels == c, 2);
       const double metric = MetricArea(frame, count, 2, z_m);
       if (reference_metric_area_ > 0 && metric > 0 &&
@@ -373,7 +373,7 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
         continue;
       }
       // Nor does an object jump in depth while it is lost.
-      if (last_depth_m_ > 0 && z_m > 0 &&
+      if (z_m > 0 &&
           std::abs(std::log(z_m / last_depth_m_)) > std::log(options_.search_max_depth_ratio)) {
         continue;
       }

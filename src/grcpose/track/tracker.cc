@@ -367,9 +367,8 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
       result.coasting = true;
     }
   }
-  if (frame.occluded.empty() &&
-      (result.mask_source == MaskSource::kGiven || options_.occlusion_hint.on_predicted_masks)) {
-    const OcclusionHintMask hint = PredictOcclusion(state);
+  if (frame.occluded.empty()) {
+    const OcclusionHintMask hint = PredictOcclusion(state, result.mask_source);
     state.frame.occluded = hint.hidden;
     result.occlusion_hint = !hint.empty();
     // Where the object reappears after unseen frames, H_prop follows the placement that holds
@@ -423,11 +422,13 @@ void Tracker::UpdateVelocity(const FrameInput& frame, const StepResult& result) 
   last_seen_world_translation_ = world_translation;
 }
 
-OcclusionHintMask Tracker::PredictOcclusion(const StepFrame& state) const {
+OcclusionHintMask Tracker::PredictOcclusion(const StepFrame& state, MaskSource mask_source) const {
   const FrameInput& frame = state.frame;
-  if (!options_.occlusion_hint.enabled || frame.depth_kind == DepthKind::kMeasured || !last_pose_ ||
-      !previous_.valid || last_seen_map_confidence_ < options_.occlusion_hint.min_confidence ||
-      !state.mask_visible) {
+  const bool mask_read =
+      mask_source == MaskSource::kGiven || options_.occlusion_hint.on_predicted_masks;
+  if (!options_.occlusion_hint.enabled || !mask_read || frame.depth_kind == DepthKind::kMeasured ||
+      !last_pose_ || !previous_.valid ||
+      last_seen_map_confidence_ < options_.occlusion_hint.min_confidence || !state.mask_visible) {
     return {};
   }
   const auto silhouette_at = [&](const Sim3d& world_motion) {

@@ -250,8 +250,9 @@ class Tracker {
   // The stages of Step(), in order.
   StepFrame ObserveFrame(const FrameInput& input, StepResult& result) const;
   // Without measured depth: the possibly hidden part of the silhouette predicted from the last
-  // output (OcclusionHint), empty when none.
-  OcclusionHintMask PredictOcclusion(const StepFrame& state) const;
+  // output (OcclusionHint), empty when none (or when the tracker predicted the mask itself and
+  // OcclusionHintOptions::on_predicted_masks is off).
+  OcclusionHintMask PredictOcclusion(const StepFrame& state, MaskSource mask_source) const;
   // `world_motion` followed by the translation that moves the predicted object (the last output
   // moved by `world_motion`) by `shift_px` in this frame's image, at its predicted depth.
   Sim3d ShiftedInImage(const FrameInput& frame, const Sim3d& world_motion,
