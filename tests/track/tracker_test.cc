@@ -318,6 +318,35 @@ TEST_P(TrackerTest, RecoversFromFullOcclusionWithoutGivenMasks) {
   }
 }
 
+// First mask only; the object is hidden on frames 6..9 and reappears 12 cm to the side, where
+// only the search finds it: the frames whose masks come from the search enter the refinements
+// as trusted masks exactly when trust_searched_masks says so.
+TEST_P(TrackerTest, TrustsSearchedMasksOnlyWhenToldTo) {
+  const PinholeCamera camera = testing::TestCamera();
+  for (const bool trust : {true, false}) {
+    TrackerOptions options;
+    options.frame.top_k = 24;
+    options.trust_searched_masks = trust;
+    Tracker tracker(options, object_, bank_, extractor_);
+    int searched = 0;
+    for (int t = 0; t < 14; ++t) {
+      Sim3d pose = PoseAt(t);
+      if (t >= 10) pose.translation.x() += 0.12;
+      FrameInput frame = testing::RenderTestFrame(mesh_, pose, camera, t, GetParam());
+      if (t >= 6 && t < 10) {
+        frame.bgr.setTo(cv::Scalar(40, 160, 40));
+        if (!frame.depth.empty()) frame.depth.setTo(0.25f);
+      }
+      if (t > 0) frame.mask.release();
+      const StepResult step = tracker.Step(frame);
+      if (step.mask_source != MaskSource::kSearched || !step.visible) continue;
+      ++searched;
+      EXPECT_EQ(step.refine_mask_usable, trust) << "frame " << t;
+    }
+    EXPECT_GT(searched, 0) << "trust " << trust;
+  }
+}
+
 TEST(ColourModel, SeparatesObjectColoursFromTheLocalBackground) {
   cv::Mat bgr(60, 80, CV_8UC3, cv::Scalar(200, 200, 200));
   cv::Mat mask = cv::Mat::zeros(bgr.size(), CV_8U);
@@ -377,9 +406,12 @@ cv::Mat RenderedDisc(cv::Point centre, float z) {
 }
 
 // The pose's silhouette is 20 px off the object; the previous mask moved by the motion (the
-// shape prior) is 2 px off: the mask follows the image, not the pose.
+// shape prior) is 2 px off: the mask follows the image, not the pose (without the near search,
+// which would find the object's colour by itself).
 TEST(MaskPredictor, AShapePriorKeepsTheMaskOnTheObjectWhenThePoseIsOff) {
-  MaskPredictor predictor;
+  MaskPredictorOptions options;
+  options.near_search_radius = 0;
+  MaskPredictor predictor(options);
   predictor.Observe(DiscFrame({{{80, 60}, 0.5f}}), DiscMask({80, 60}), true);
   const FrameInput frame = DiscFrame({{{90, 60}, 0.5f}});
   const cv::Mat truth = DiscMask({90, 60}), rendered = RenderedDisc({70, 60}, 0.5f);
@@ -388,6 +420,37 @@ TEST(MaskPredictor, AShapePriorKeepsTheMaskOnTheObjectWhenThePoseIsOff) {
   EXPECT_EQ(with_prior.source, MaskSource::kPredicted);
   EXPECT_GE(MaskIoU(with_prior.mask, truth), 0.9);
   EXPECT_LT(MaskIoU(pose_only.mask, truth), 0.8);
+}
+
+// The object moved 35 px (its radius is 20) and the pose did not follow: the silhouette of the
+// pose is unsupported, and an object-coloured blob near the last mask is taken instead. A
+// look-alike as far from the last mask as the object's size is not (that takes the whole-image
+// search, after search_after_frames).
+TEST(MaskPredictor, ANearSearchFindsTheObjectBesideAStalePose) {
+  const cv::Point seen(80, 60), moved(115, 60), look_alike(25, 95);
+  const cv::Mat rendered = RenderedDisc(seen, 0.5f);
+  for (const double radius : {1.0, 0.0}) {
+    MaskPredictorOptions options;
+    options.near_search_radius = radius;
+    MaskPredictor predictor(options);
+    predictor.Observe(DiscFrame({{seen, 0.5f}}), DiscMask(seen), true);
+    const MaskPrediction p =
+        predictor.Predict(DiscFrame({{moved, 0.5f}, {look_alike, 0.5f}}), rendered, 0.1, 0);
+    if (radius > 0) {
+      EXPECT_EQ(p.source, MaskSource::kSearched);
+      EXPECT_GE(MaskIoU(p.mask, DiscMask(moved)), 0.9);
+    } else {
+      EXPECT_EQ(p.source, MaskSource::kPredicted);
+      EXPECT_LT(MaskIoU(p.mask, DiscMask(moved)), 0.5);
+    }
+    const MaskPrediction hidden =
+        predictor.Predict(DiscFrame({{look_alike, 0.5f}}), rendered, 0.1, 0);
+    EXPECT_NE(hidden.source, MaskSource::kSearched);
+    EXPECT_FALSE(hidden.reliable);
+  }
+  MaskPredictorOptions bad;
+  bad.near_search_radius = -1;
+  EXPECT_FALSE(bad.Validate().empty());
 }
 
 // 70% of the object is behind a wall-coloured occluder in front of it: the rest still supports

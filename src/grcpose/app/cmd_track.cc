@@ -104,6 +104,19 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
       [&options](int64_t) { options.tracker.occlusion_hint.enabled = false; },
       "Ablation: without measured depth, a mask that shrinks inside the predicted silhouette is "
       "not read as partly occluded");
+  cmd->add_option("--search-after-search", options.tracker.mask.search_after_search,
+                  "First mask only: right after a frame whose mask came from the whole-image "
+                  "search, an unsupported predicted mask is searched for again at once")
+      ->capture_default_str();
+  cmd->add_option("--near-search-radius", options.tracker.mask.near_search_radius,
+                  "First mask only: an unsupported predicted mask is replaced by an "
+                  "object-coloured blob within this many silhouette sizes of the last mask "
+                  "(0 = no near search)")
+      ->capture_default_str();
+  cmd->add_option("--trust-searched-masks", options.tracker.trust_searched_masks,
+                  "First mask only: the refinements trust a mask found by the search as they "
+                  "trust a reliable predicted one")
+      ->capture_default_str();
   cmd->add_option("--hint-predicted-masks", options.tracker.occlusion_hint.on_predicted_masks,
                   "Read a mask the tracker predicted itself for occlusion too")
       ->capture_default_str();

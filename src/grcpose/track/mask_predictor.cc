@@ -105,6 +105,7 @@ std::string MaskPredictorOptions::Validate() const {
   if (!(min_support >= 0 && min_support <= 1)) return "mask min_support must be in [0, 1]";
   if (min_pixels < 1) return "mask min_pixels must be >= 1";
   if (search_after_frames < 0) return "mask search_after_frames must be >= 0";
+  if (!(near_search_radius >= 0)) return "mask near_search_radius must be >= 0";
   if (!(search_max_depth_ratio >= 1)) return "mask search_max_depth_ratio must be >= 1";
   if (!(search_max_metric_ratio >= search_min_area_ratio)) {
     return "mask search_max_metric_ratio must be >= search_min_area_ratio";
@@ -220,9 +221,17 @@ MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& re
   MaskPrediction prediction;
   if (!rendered_depth.empty()) {
     prediction = FromRendering(frame, rendered_depth, diameter_m, unsupported_frames > 0, prior);
-    // A weak prediction shortly after supported ones is kept (partial occlusion, a fast move):
-    // the whole-image search is for an object that stayed lost.
-    if (prediction.reliable || unsupported_frames < options_.search_after_frames) return prediction;
+    // Shortly after supported frames the whole-image search does not run yet (it is for an
+    // object that stayed lost): a weak prediction is replaced by an object-coloured blob near
+    // the last mask (a fast move), else kept (partial occlusion).
+    if (prediction.reliable) return prediction;
+    if (unsupported_frames < options_.search_after_frames) {
+      const cv::Rect box = cv::boundingRect(rendered_depth > 0);
+      const double radius = options_.near_search_radius * std::max(box.width, box.height);
+      if (radius <= 0 || !last_centroid_) return prediction;
+      MaskPrediction near = Search(frame, radius);
+      return near.source == MaskSource::kSearched ? near : prediction;
+    }
   }
   MaskPrediction searched = Search(frame);
   if (searched.source == MaskSource::kSearched || prediction.mask.empty()) return searched;
@@ -331,7 +340,7 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
 
 // Re-acquisition: the most object-coloured blob of plausible size in the whole image
 // (at half resolution), when the colour model is known.
-MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
+MaskPrediction MaskPredictor::Search(const FrameInput& frame, double max_distance_px) const {
   const cv::Mat& bgr = frame.bgr;
   MaskPrediction out;
   out.mask = cv::Mat::zeros(bgr.size(), CV_8U);
@@ -364,6 +373,8 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
     // metres does not fit the object's (a look-alike further away or nearer) is rejected.
     const double mean_p = p_sum[c] / a;
     if (mean_p < 0.85) continue;
+    const cv::Point2d centre(2 * centroids.at<double>(c, 0), 2 * centroids.at<double>(c, 1));
+    if (max_distance_px > 0 && cv::norm(centre - *last_centroid_) > max_distance_px) continue;
     if (last_depth_m_ > 0) {  // set whenever reference_metric_area_ is
       const auto [z_m, count] = MedianMeasuredDepth(frame, labels == c, 2);
       const double metric = MetricArea(frame, count, 2, z_m);
@@ -380,7 +391,6 @@ MaskPrediction MaskPredictor::Search(const FrameInput& frame) const {
     }
     double score = mean_p - (reference > 0 ? 0.05 * std::abs(std::log(a / reference)) : 0.0);
     if (last_centroid_) {
-      const cv::Point2d centre(2 * centroids.at<double>(c, 0), 2 * centroids.at<double>(c, 1));
       score -= 0.1 * cv::norm(centre - *last_centroid_) / std::hypot(bgr.cols, bgr.rows);
     }
     if (best < 0 || score > best_score) {

@@ -32,6 +32,17 @@ struct MaskPredictorOptions {
   // occlusion is carried by the posterior; a search that finds a look-alike costs more).
   double search_min_area_ratio = 0.2, search_max_area_ratio = 5.0;
   int search_after_frames = 3;
+  // After a frame whose mask came from the search, an unsupported prediction is replaced by a
+  // search at once: the object was found by its colour and the pose has not caught up with it
+  // (hard 11 scene 0, first mask only: the mug's searched masks had IoU 0.85-0.97 with the
+  // truth while the poses fitted to them rendered next to it, so every search was followed by
+  // three frames without a mask).
+  bool search_after_search = true;
+  // Before that, an unsupported prediction is replaced by a search near where the object was
+  // last seen: a blob whose centre is within this many silhouette sizes of the last mask's
+  // centre (a fast move without a motion edge leaves the unmoved silhouette beside the object;
+  // hard 11 scene 0 at frame 13: 20 px on a 60 px mug). 0: no near search.
+  double near_search_radius = 1.0;
   // With measured depth, a searched blob's area in square metres is within
   // [search_min_area_ratio, search_max_metric_ratio] of the given mask's (a look-alike at
   // another distance has a plausible pixel area but not a plausible size).
@@ -98,7 +109,8 @@ class MaskPredictor {
  private:
   MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
                                double diameter_m, bool widen, const cv::Mat& prior) const;
-  MaskPrediction Search(const FrameInput& frame) const;
+  // `max_distance_px` > 0: only blobs whose centre is that close to the last mask's.
+  MaskPrediction Search(const FrameInput& frame, double max_distance_px = 0) const;
 
   MaskPredictorOptions options_;
   ColourModel colour_;

@@ -90,12 +90,13 @@ FrameEstimatorOptions EstimatorOptions(const TrackerOptions& options) {
   return frame;
 }
 
-// How far the refinements may trust the frame's mask: given, predicted and found reliable, or not.
-MaskTrust MaskTrustOf(const StepResult& result) {
+// How far the refinements may trust the frame's mask: given, predicted and found reliable (or
+// found by the search, when trusted), or not.
+MaskTrust MaskTrustOf(const StepResult& result, bool trust_searched) {
   if (result.mask_source == MaskSource::kGiven) return MaskTrust::kGiven;
-  return result.mask_source == MaskSource::kPredicted && result.mask_reliable
-             ? MaskTrust::kPredicted
-             : MaskTrust::kUntrusted;
+  const bool trusted = (result.mask_source == MaskSource::kPredicted && result.mask_reliable) ||
+                       (result.mask_source == MaskSource::kSearched && trust_searched);
+  return trusted ? MaskTrust::kPredicted : MaskTrust::kUntrusted;
 }
 
 }  // namespace
@@ -290,11 +291,16 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
   const double diameter = object_.diameter_m * scale_estimate_.value_or(1.0);
   if (!last_pose_ || !previous_.valid) return mask_predictor_.Predict(frame, {}, diameter);
   const Sim3d world_from_obj = previous_.cam_from_world.Inverse() * *last_pose_;
+  // Right after a searched mask, an unsupported prediction is searched for again at once.
+  const int unsupported =
+      last_mask_searched_ && options_.mask.search_after_search
+          ? std::max(unsupported_mask_frames_, options_.mask.search_after_frames)
+          : unsupported_mask_frames_;
   auto predict_at = [&](const Sim3d& world_motion) {
     const Sim3d cam_from_obj = frame.cam_from_world * (world_motion * world_from_obj);
     const cv::Mat rendered =
         RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera, kRenderDepth).depth;
-    return mask_predictor_.Predict(frame, rendered, diameter, unsupported_mask_frames_,
+    return mask_predictor_.Predict(frame, rendered, diameter, unsupported,
                                    MovedPreviousMask(frame, cam_from_obj));
   };
   if (!motion.edge.Valid()) return predict_at(Sim3d::Identity());
@@ -379,11 +385,12 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
     }
   }
 
-  // The mask enters the refinement when it is given or a reliable prediction of a visible object.
+  // The mask enters the refinement when it is given, a reliable prediction or (when trusted) a
+  // searched mask of a visible object.
   const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
                                                        options_.refine.with_proxy_depth);
-  state.mask_usable =
-      refine_on && state.mask_visible && MaskTrustOf(result) != MaskTrust::kUntrusted;
+  state.mask_usable = refine_on && state.mask_visible &&
+                      MaskTrustOf(result, options_.trust_searched_masks) != MaskTrust::kUntrusted;
   state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = state.mask_usable;
   return state;
@@ -682,6 +689,7 @@ void Tracker::LearnMaskColours(const StepFrame& state, const StepResult& result)
                           result.map_emission_confidence >= options_.reacquire_confidence;
   unsupported_mask_frames_ =
       result.visible && (result.mask_reliable || reacquired) ? 0 : unsupported_mask_frames_ + 1;
+  last_mask_searched_ = result.mask_source == MaskSource::kSearched && result.visible;
   if (options_.predict_missing_masks &&
       (result.mask_source == MaskSource::kGiven ||
        (result.mask_source == MaskSource::kPredicted && result.mask_reliable && result.visible))) {
@@ -734,7 +742,7 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
   // Mode refinement against a given or reliably predicted mask only (measured on medium 7 / hard
   // 11 with the first mask only: AR 86.2 / 49.3; every predicted mask: 84.9 / 45.2; given
   // masks only: 87.7 / 43.8).
-  const MaskTrust mask_trust = MaskTrustOf(result);
+  const MaskTrust mask_trust = MaskTrustOf(result, options_.trust_searched_masks);
   FrameEstimate estimate = estimator_.Estimate(frame, state.descriptors, propagated,
                                                scale_estimate_, memory, result.pool, mask_trust);
   if (result.pool == PoolKind::kReduced) {

@@ -129,6 +129,12 @@ struct TrackerOptions {
   // A searched mask (MaskSource::kSearched) whose MAP pose has at least this emission
   // confidence re-acquires the object: the next frame's mask follows it as after a reliable one.
   double reacquire_confidence = 0.5;
+  // A searched mask is trusted by the refinements as a reliable predicted one is (MaskTrust::
+  // kPredicted): its blob passed the colour, size and depth gates of the search. First mask only,
+  // causal AR with / without on synth hard 11 / 12 / 13 and medium 7: metric + depth 61.8 / 55.1
+  // / 50.6 / 97.5 against 62.1 / 50.8 / 50.6 / 97.4; RGB only 23.7 / 24.2 / 33.2 / 72.4 against
+  // 19.9 / 21.3 / 29.7 / 69.1.
+  bool trust_searched_masks = true;
   TrackRefineOptions refine;
   // Which pool each frame runs (issue 13): full_pool_every = 1 runs the full pool every frame.
   PoolScheduleOptions pool;
@@ -342,6 +348,7 @@ class Tracker {
   std::optional<Vec3> last_seen_world_translation_;
   Vec3 world_velocity_ = Vec3::Zero();
   int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
+  bool last_mask_searched_ = false;  // the last frame's mask came from the whole-image search
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
   std::vector<double> prev_log_q_;
