@@ -348,7 +348,7 @@ class Tracker {
   std::optional<Vec3> last_seen_world_translation_;
   Vec3 world_velocity_ = Vec3::Zero();
   int unsupported_mask_frames_ = 0;  // consecutive frames not visible with a reliable mask
-  bool last_mask_searched_ = false;  // the last frame's mask came from the whole-image search
+  bool last_mask_searched_ = false;  // the last frame's mask came from the colour search
   // Posterior of the previous frame (for H_prop) and the last output.
   std::vector<PoseCandidate> prev_candidates_;
   std::vector<double> prev_log_q_;
