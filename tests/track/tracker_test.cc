@@ -473,6 +473,27 @@ TEST(MaskPredictor, AnOccluderDoesNotCountAgainstThePose) {
   EXPECT_FALSE(predictor.Predict(frame, RenderedDisc({80, 60}, 0.5f), 0.1).reliable);
 }
 
+// The pose is a radius off the object: about a third of its silhouette agrees with the
+// measured depth. That is reliable against measured depth (min_support_measured_depth 0.25) and
+// not with the colour-only threshold (0.35) in its place.
+TEST(MaskPredictor, MeasuredDepthSupportHasItsOwnThreshold) {
+  for (const double threshold : {0.25, 0.35}) {
+    MaskPredictorOptions options;
+    options.near_search_radius = 0;
+    options.min_support_measured_depth = threshold;
+    MaskPredictor predictor(options);
+    predictor.Observe(DiscFrame({{{80, 60}, 0.5f}}), DiscMask({80, 60}), true);
+    const MaskPrediction p =
+        predictor.Predict(DiscFrame({{{80, 60}, 0.5f}}), RenderedDisc({100, 60}, 0.5f), 0.1);
+    EXPECT_GT(p.support, 0.25) << threshold;
+    EXPECT_LT(p.support, 0.35) << threshold;
+    EXPECT_EQ(p.reliable, threshold < 0.3) << p.support;
+  }
+  MaskPredictorOptions bad;
+  bad.min_support_measured_depth = 1.5;
+  EXPECT_FALSE(bad.Validate().empty());
+}
+
 // Lost object, whole-image search: an object-coloured blob of the right size in pixels but at
 // almost twice the distance (3.6 times the area in square metres) is a look-alike; at the
 // object's distance it is taken.

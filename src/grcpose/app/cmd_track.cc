@@ -113,6 +113,10 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
                   "object-coloured blob within this many silhouette sizes of the last mask "
                   "(0 = no near search)")
       ->capture_default_str();
+  cmd->add_option("--mask-min-support-depth", options.tracker.mask.min_support_measured_depth,
+                  "First mask only: a predicted mask is reliable when at least this fraction of "
+                  "the predicted silhouette agrees with measured depth (and colour)")
+      ->capture_default_str();
   cmd->add_option("--trust-searched-masks", options.tracker.trust_searched_masks,
                   "First mask only: the refinements trust a mask found by the search as they "
                   "trust a reliable predicted one")

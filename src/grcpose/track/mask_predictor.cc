@@ -103,6 +103,9 @@ std::string MaskPredictorOptions::Validate() const {
   if (histogram_bins < 2 || histogram_bins > 64) return "mask histogram_bins must be in [2, 64]";
   if (!(update_rate >= 0 && update_rate <= 1)) return "mask update_rate must be in [0, 1]";
   if (!(min_support >= 0 && min_support <= 1)) return "mask min_support must be in [0, 1]";
+  if (!(min_support_measured_depth >= 0 && min_support_measured_depth <= 1)) {
+    return "mask min_support_measured_depth must be in [0, 1]";
+  }
   if (min_pixels < 1) return "mask min_pixels must be >= 1";
   if (search_after_frames < 0) return "mask search_after_frames must be >= 0";
   if (!(near_search_radius >= 0)) return "mask near_search_radius must be >= 0";
@@ -329,12 +332,16 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
       colour_.Empty()   ? 0.0
       : occlusion_aware ? (colour_evidence - occluded_colour) / std::max(1, area - occluded)
                         : colour_evidence / area;
-  out.support = has_depth && depth_checked > area / 4
+  const bool depth_support = has_depth && depth_checked > area / 4;
+  out.support = depth_support
                     ? static_cast<double>(depth_agree) / (occlusion_aware ? seen : depth_checked) *
                           (colour_.Empty() ? 1.0 : std::min(1.0, colour_support / 0.5))
                     : colour_support;
-  out.reliable = out.support >= options_.min_support && kept >= options_.min_pixels;
-  if (!out.reliable && out.support < 0.5 * options_.min_support) out.mask.setTo(0);
+  const double min_support = depth_support && frame.depth_kind == DepthKind::kMeasured
+                                 ? options_.min_support_measured_depth
+                                 : options_.min_support;
+  out.reliable = out.support >= min_support && kept >= options_.min_pixels;
+  if (!out.reliable && out.support < 0.5 * min_support) out.mask.setTo(0);
   return out;
 }
 

@@ -26,6 +26,12 @@ struct MaskPredictorOptions {
   // A prediction is reliable when at least this fraction of the rendered silhouette is
   // supported (colour, and depth where measured) and the kept mask is not tiny.
   double min_support = 0.35;
+  // The same where the support was measured against measured depth (the rendered surface's
+  // agreement with it, which a wrong pose rarely has). First mask only, metric CAD + depth,
+  // causal AR on synth hard 11 / 12 / 13 and medium 7: 0.35 61.8 / 55.1 / 50.6 / 97.5, 0.25
+  // 74.8 / 55.1 / 62.4 / 97.0 (RGB only, 0.25 for min_support lowered hard 11 from 23.7 to
+  // 20.8).
+  double min_support_measured_depth = 0.25;
   int min_pixels = 64;
   // Whole-image search: accepted blobs have this range of the reference (given) mask's area,
   // and it runs only after this many consecutive frames without a supported mask (a short
