@@ -389,8 +389,8 @@ Tracker::StepFrame Tracker::ObserveFrame(const FrameInput& input, StepResult& re
   // searched mask of a visible object.
   const bool refine_on = options_.refine.Enabled() && (frame.depth_kind != DepthKind::kProxy ||
                                                        options_.refine.with_proxy_depth);
-  state.mask_usable = refine_on && state.mask_visible &&
-                      MaskTrustOf(result, options_.trust_searched_masks) != MaskTrust::kUntrusted;
+  state.mask_trust = MaskTrustOf(result, options_.trust_searched_masks);
+  state.mask_usable = refine_on && state.mask_visible && state.mask_trust != MaskTrust::kUntrusted;
   state.can_refine = state.mask_usable || (refine_on && frame.depth_kind == DepthKind::kMeasured);
   result.refine_mask_usable = state.mask_usable;
   return state;
@@ -739,12 +739,11 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
   result.pool = propagated.empty() || !last_pose_ || !previous_.valid
                     ? PoolKind::kFull
                     : ChoosePool(options_.pool, pool_state_, result.motion.edge.Valid());
-  // Mode refinement against a given or reliably predicted mask only (measured on medium 7 / hard
-  // 11 with the first mask only: AR 86.2 / 49.3; every predicted mask: 84.9 / 45.2; given
+  // Mode refinement against a given, reliably predicted or searched mask only (measured on medium 7
+  // / hard 11 with the first mask only: AR 86.2 / 49.3; every predicted mask: 84.9 / 45.2; given
   // masks only: 87.7 / 43.8).
-  const MaskTrust mask_trust = MaskTrustOf(result, options_.trust_searched_masks);
-  FrameEstimate estimate = estimator_.Estimate(frame, state.descriptors, propagated,
-                                               scale_estimate_, memory, result.pool, mask_trust);
+  FrameEstimate estimate = estimator_.Estimate(
+      frame, state.descriptors, propagated, scale_estimate_, memory, result.pool, state.mask_trust);
   if (result.pool == PoolKind::kReduced) {
     // The prediction: the last output moved by dG.
     const Sim3d predicted = LastPoseMoved(frame, state.motion);
@@ -756,7 +755,7 @@ FrameEstimate Tracker::EstimateFrame(const StepFrame& state, const std::vector<S
       result.pool = PoolKind::kFull;
       result.pool_fallback = true;
       estimate = estimator_.Estimate(frame, state.descriptors, propagated, scale_estimate_, memory,
-                                     PoolKind::kFull, mask_trust);
+                                     PoolKind::kFull, state.mask_trust);
     }
   }
   result.ms_frame = MsSince(t0);

@@ -242,7 +242,8 @@ class Tracker {
                                    // (TrackerOptions::centroid_motion_fallback), the coasting
                                    // velocity (coast_frames) or identity
     bool centroid_motion = false;  // `motion` is the centroid fallback
-    bool mask_usable = false;      // the mask enters the refinements
+    MaskTrust mask_trust = MaskTrust::kUntrusted;  // how far the refinements may trust `mask`
+    bool mask_usable = false;                      // the mask enters the refinements
     bool can_refine = false;
   };
   // H_t of the frame: the estimate's rows (or, object invisible, the propagated candidates),
