@@ -269,6 +269,41 @@ TEST(EstimateRelativeMotion, PartialOcclusionInTheCurrentFrame) {
   EXPECT_THAT(report.Motion(), Sim3Near(scene.world_motion, 1.0, 0.005, 1e-12));
 }
 
+// RGB only, a frame without a mask: the current mask is a search region (the previous
+// silhouette, unmoved, dilated by a quarter of its size), and the previous mask was predicted
+// and missed the object's lower third (a face the colour model took for background). Tracked on
+// the unmasked images inside the region, the motion is recovered. (On these noise textures the
+// masked images recover it too; on synth hard 11 scene 1 they lost most tracks, see
+// RelativeMotionOptions::unmasked_region_without_depth.)
+TEST(EstimateRelativeMotion, ASearchRegionIsTrackedOnTheUnmaskedImages) {
+  Rng rng(TestSeed());
+  const SceneSpec spec = Vga();
+  const PlaneScene scene =
+      MakePlaneScene(rng, HandHeldMotion(rng, spec, 10.0 * M_PI / 180.0, 0.02), true, spec);
+  RelativeMotionInput input = InputOfVga(scene);
+  input.prev_lift_depth = scene.prev_depth;
+  input.prev_depth = cv::Mat();
+  input.cur_depth = cv::Mat();
+  cv::Mat prev_mask = scene.prev_mask.clone();
+  const cv::Rect& o = spec.object;
+  prev_mask(cv::Rect(o.x, o.y + o.height * 2 / 3, o.width, o.height - o.height * 2 / 3)).setTo(0);
+  input.prev_mask = prev_mask;
+  const int radius = std::max(o.width, o.height) / 4;
+  cv::dilate(
+      scene.prev_mask, input.cur_mask,
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+  input.cur_mask_is_region = true;
+  RelativeMotionOptions masked;
+  masked.unmasked_region_without_depth = false;
+  for (const RelativeMotionOptions& options : {RelativeMotionOptions{}, masked}) {
+    const RelativeMotionReport report = EstimateRelativeMotion(input, options);
+    EXPECT_EQ(report.method, MotionMethod::kPnp3d2d) << report.message;
+    EXPECT_GT(report.num_tracks, 100) << Summary(report);
+    EXPECT_THAT(report.Motion(), Sim3Near(scene.world_motion, 1.0, 0.01, 1e-12))
+        << options.unmasked_region_without_depth << ": " << Summary(report);
+  }
+}
+
 TEST(EstimateRelativeMotion, NoDepthOrNoTextureGivesAnInvalidIdentityEdge) {
   Rng rng(TestSeed());
   const PlaneScene scene = MakePlaneScene(rng, SmallCameraMotion(rng));

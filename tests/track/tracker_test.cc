@@ -494,6 +494,57 @@ TEST(MaskPredictor, MeasuredDepthSupportHasItsOwnThreshold) {
   EXPECT_FALSE(bad.Validate().empty());
 }
 
+// RGB only: the lower half of the object turns a dark red that the colour model learned as
+// background (a dark-red bar beside the first mask). Where the observed colour matches the
+// mesh's rendered colour, that half stays in the mask; without the comparison it is cut.
+TEST(MaskPredictor, TheRenderedColourKeepsAFaceTheColourModelCallsBackground) {
+  const cv::Scalar kDarkRed(10, 20, 110);
+  const cv::Point centre(80, 60);
+  const cv::Rect lower(centre.x - kDiscRadius, centre.y + 2, 2 * kDiscRadius + 1, kDiscRadius);
+  for (const double match : {0.05, 0.0}) {
+    MaskPredictorOptions options;
+    options.near_search_radius = 0;
+    options.rendered_colour_match = match;
+    MaskPredictor predictor(options);
+    FrameInput first = DiscFrame({{centre, 0.5f}});
+    first.depth.release();
+    first.depth_kind = DepthKind::kNone;
+    first.bgr(cv::Rect(centre.x + kDiscRadius + 4, 30, 10, 60)).setTo(kDarkRed);
+    predictor.Observe(first, DiscMask(centre), true);
+    FrameInput frame = first;
+    frame.bgr = first.bgr.clone();
+    frame.bgr(cv::Rect(centre.x + kDiscRadius + 4, 30, 10, 60)).setTo(kGrey);
+    cv::Mat lower_half = DiscMask(centre) & [&] {
+      cv::Mat m = cv::Mat::zeros(120, 160, CV_8U);
+      m(lower).setTo(255);
+      return m;
+    }();
+    frame.bgr.setTo(kDarkRed, lower_half);
+    cv::Mat rendered_bgr = cv::Mat(120, 160, CV_8UC3, cv::Scalar(0, 0, 0));
+    rendered_bgr.setTo(kRed, DiscMask(centre));
+    // The renderer shades the face darker than the camera sees it: the chromaticity matches.
+    rendered_bgr.setTo(cv::Scalar(14, 28, 150), lower_half);
+    const MaskPrediction p =
+        predictor.Predict(frame, RenderedDisc(centre, 0.5f), 0.1, 0, {}, rendered_bgr);
+    if (match > 0) {
+      EXPECT_GE(MaskIoU(p.mask, DiscMask(centre)), 0.9) << match;
+    } else {
+      EXPECT_LT(MaskIoU(p.mask, DiscMask(centre)), 0.8) << match;
+    }
+    // Colour is not compared where measured depth decides.
+    FrameInput measured = DiscFrame({{centre, 0.5f}});
+    measured.bgr = frame.bgr.clone();
+    const MaskPrediction with_depth =
+        predictor.Predict(measured, RenderedDisc(centre, 0.5f), 0.1, 0, {}, rendered_bgr);
+    const MaskPrediction with_depth_only =
+        predictor.Predict(measured, RenderedDisc(centre, 0.5f), 0.1, 0, {});
+    EXPECT_EQ(cv::countNonZero(with_depth.mask != with_depth_only.mask), 0) << match;
+  }
+  MaskPredictorOptions bad;
+  bad.rendered_colour_match = -0.1;
+  EXPECT_FALSE(bad.Validate().empty());
+}
+
 // Lost object, whole-image search: an object-coloured blob of the right size in pixels but at
 // almost twice the distance (3.6 times the area in square metres) is a look-alike; at the
 // object's distance it is taken.

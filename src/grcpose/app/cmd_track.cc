@@ -117,6 +117,15 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
                   "First mask only: a predicted mask is reliable when at least this fraction of "
                   "the predicted silhouette agrees with measured depth (and colour)")
       ->capture_default_str();
+  cmd->add_option("--mask-colour-match", options.tracker.mask.rendered_colour_match,
+                  "First mask only, without measured depth: a pixel of the predicted silhouette "
+                  "whose chromaticity is this close (L1) to the mesh's rendered colour is kept "
+                  "in the mask (0 = off; needs a mesh with colour)")
+      ->capture_default_str();
+  cmd->add_option("--motion-unmasked-region", options.tracker.motion.unmasked_region_without_depth,
+                  "First mask only, without depth: a frame without a mask tracks its motion on "
+                  "the unmasked images inside the search region")
+      ->capture_default_str();
   cmd->add_option("--trust-searched-masks", options.tracker.trust_searched_masks,
                   "First mask only: the refinements trust a mask found by the search as they "
                   "trust a reliable predicted one")

@@ -316,6 +316,7 @@ nlohmann::json DiagnosticsJson(const StepResult& s) {
             {"inliers", s.motion.num_inliers},
             {"lifted_from_estimate", s.motion.edge.lifted_from_estimate},
             {"coasting", s.coasting},
+            {"message", s.motion.message},
             {"rotation_log",
              {So3Log(s.motion.edge.rotation).x(), So3Log(s.motion.edge.rotation).y(),
               So3Log(s.motion.edge.rotation).z()}},

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "grcpose/core/error.h"
 
@@ -49,6 +50,57 @@ double MetricArea(const FrameInput& frame, int count, int scale, double z_m) {
   return static_cast<double>(count) * scale * scale * z_m * z_m /
          (frame.camera.fx * frame.camera.fy);
 }
+
+// How the observed colour compares with the rendered surface's, pixel by pixel of `roi`: the L1
+// distance of their chromaticities (r, g) / (r + g + b), the smallest over the rendered 3x3
+// neighbourhood (a pose a pixel off still matches its texture). Chromaticities are computed
+// once; distances only where asked for.
+class RenderedChroma {
+ public:
+  RenderedChroma(const cv::Mat& bgr, const cv::Mat& rendered_bgr, const cv::Mat& rendered_depth,
+                 const cv::Rect& roi, int min_brightness)
+      : roi_(roi) {
+    const cv::Rect padded = cv::Rect(roi.x - 1, roi.y - 1, roi.width + 2, roi.height + 2) &
+                            cv::Rect(0, 0, bgr.cols, bgr.rows);
+    offset_ = padded.tl();
+    observed_ = Chromaticity(bgr(padded), cv::Mat(), min_brightness);
+    rendered_ = Chromaticity(rendered_bgr(padded), rendered_depth(padded), min_brightness);
+  }
+  // -1 where the observed pixel is too dark or no rendered neighbour has a chromaticity.
+  float Distance(int x, int y) const {
+    const int px = roi_.x + x - offset_.x, py = roi_.y + y - offset_.y;
+    const cv::Vec2f o = observed_.at<cv::Vec2f>(py, px);
+    if (o[0] < 0) return -1.0f;
+    float best = std::numeric_limits<float>::infinity();
+    for (int yy = std::max(0, py - 1); yy <= std::min(rendered_.rows - 1, py + 1); ++yy) {
+      for (int xx = std::max(0, px - 1); xx <= std::min(rendered_.cols - 1, px + 1); ++xx) {
+        const cv::Vec2f r = rendered_.at<cv::Vec2f>(yy, xx);
+        if (r[0] >= 0) best = std::min(best, std::abs(o[0] - r[0]) + std::abs(o[1] - r[1]));
+      }
+    }
+    return std::isfinite(best) ? best : -1.0f;
+  }
+
+ private:
+  // (-1, -1) where B + G + R is below min_brightness or (when `covered` is given) nothing is.
+  static cv::Mat Chromaticity(const cv::Mat& bgr, const cv::Mat& covered, int min_brightness) {
+    cv::Mat out(bgr.size(), CV_32FC2, cv::Scalar(-1.0f, -1.0f));
+    for (int y = 0; y < bgr.rows; ++y) {
+      for (int x = 0; x < bgr.cols; ++x) {
+        if (!covered.empty() && !(covered.at<float>(y, x) > 0)) continue;
+        const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+        if (c[0] + c[1] + c[2] < min_brightness) continue;
+        const float sum = static_cast<float>(c[0]) + c[1] + c[2] + 3.0f;
+        out.at<cv::Vec2f>(y, x) = cv::Vec2f((c[2] + 1.0f) / sum, (c[1] + 1.0f) / sum);
+      }
+    }
+    return out;
+  }
+
+  cv::Rect roi_;
+  cv::Point offset_;
+  cv::Mat observed_, rendered_;  // CV_32FC2 over roi padded by a pixel
+};
 
 // Depth range of the rendered surface (0 where nothing is rendered).
 std::pair<double, double> RenderedDepthRange(const cv::Mat& rendered_depth) {
@@ -118,6 +170,12 @@ std::string MaskPredictorOptions::Validate() const {
   }
   if (!(search_min_area_ratio > 0 && search_max_area_ratio >= search_min_area_ratio)) {
     return "mask search area ratios must satisfy 0 < min <= max";
+  }
+  if (!(rendered_colour_match >= 0 && rendered_colour_match <= 2)) {
+    return "mask rendered_colour_match must be in [0, 2]";
+  }
+  if (colour_match_min_brightness < 0 || colour_match_min_brightness > 765) {
+    return "mask colour_match_min_brightness must be in [0, 765]";
   }
   return {};
 }
@@ -220,10 +278,11 @@ void MaskPredictor::Observe(const FrameInput& frame, const cv::Mat& mask, bool g
 
 MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& rendered_depth,
                                       double diameter_m, int unsupported_frames,
-                                      const cv::Mat& prior) const {
+                                      const cv::Mat& prior, const cv::Mat& rendered_bgr) const {
   MaskPrediction prediction;
   if (!rendered_depth.empty()) {
-    prediction = FromRendering(frame, rendered_depth, diameter_m, unsupported_frames > 0, prior);
+    prediction = FromRendering(frame, rendered_depth, diameter_m, unsupported_frames > 0, prior,
+                               rendered_bgr);
     // Shortly after supported frames the whole-image search does not run yet (it is for an
     // object that stayed lost): a weak prediction is replaced by an object-coloured blob near
     // the last mask (a fast move), else kept (partial occlusion).
@@ -247,10 +306,11 @@ MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& re
 // pixels off the rendered surface (occluders in front, background behind) and, outside S, pixels
 // off the object's depth range. Colour P(fg | c) keeps the core of S unless clearly background
 // (>= 0.2), the band along its boundary when object-like (>= 0.5), and pixels outside S when
-// clearly object-coloured (>= 0.65; >= 0.35 with depth agreeing).
+// clearly object-coloured (>= 0.65; >= 0.35 with depth agreeing). Without measured depth, a
+// pixel of S whose colour matches the rendered colour (`rendered_bgr`) is kept too.
 MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
-                                            double diameter_m, bool widen,
-                                            const cv::Mat& prior) const {
+                                            double diameter_m, bool widen, const cv::Mat& prior,
+                                            const cv::Mat& rendered_bgr) const {
   MaskPrediction out;
   out.source = MaskSource::kPredicted;
   out.mask = cv::Mat::zeros(frame.bgr.size(), CV_8U);
@@ -271,6 +331,15 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   cv::erode(shape(roi), inner, Ellipse(band));
   cv::dilate(shape(roi), outer, Ellipse(reach));
   const cv::Mat p = colour_.ForegroundProbability(frame.bgr, roi);
+  // Without measured depth, the observed colour is compared with the rendered surface's where
+  // no depth is read.
+  const bool compare_colour = options_.rendered_colour_match > 0 && !rendered_bgr.empty() &&
+                              frame.depth_kind != DepthKind::kMeasured && !colour_.Empty();
+  const std::optional<RenderedChroma> chroma =
+      compare_colour
+          ? std::optional<RenderedChroma>(std::in_place, frame.bgr, rendered_bgr, rendered_depth,
+                                          roi, options_.colour_match_min_brightness)
+          : std::nullopt;
   const bool has_depth = !frame.depth.empty();
   const double tol = std::max(0.01, options_.depth_tolerance_rel * diameter_m);
   const auto [z_min, z_max] =
@@ -311,7 +380,13 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
       const float need = in[x] || agree              ? 0.2f
                          : in_shape[x] || on_surface ? 0.5f
                                                      : (measured && depth_ok ? 0.35f : 0.65f);
-      const bool fg = depth_ok && (colour_.Empty() ? in_shape[x] != 0 : prob[x] >= need);
+      // The rendered surface's own colour seen there: the object, whatever the colour model
+      // (learned from earlier masks) makes of that colour.
+      bool fg = depth_ok && (colour_.Empty() ? in_shape[x] != 0 : prob[x] >= need);
+      if (!fg && depth_ok && chroma && on_surface && !measured) {
+        const float d = chroma->Distance(x, y);
+        fg = d >= 0 && d <= options_.rendered_colour_match;
+      }
       if (fg) {
         dst[x] = 255;
         ++kept;

@@ -61,6 +61,18 @@ struct MaskPredictorOptions {
   // Silhouette pixels behind an occluder are left out of the support while at least this
   // fraction of the silhouette is seen.
   double min_visible_fraction = 0.15;
+  // Without measured depth, a pixel of the rendered surface (moved by the motion) whose
+  // chromaticity (r, g) / (r + g + b) lies within this L1 distance of the rendered colour's
+  // (nearest of its 3x3 rendered neighbours) is the object, whatever the colour model makes of
+  // it: a face turning into view, or in shadow, has colours the first mask never showed and
+  // the model takes them for background. Needs a mesh with colour; 0: off. Pixels darker than
+  // colour_match_min_brightness (B + G + R) in either image have no usable chromaticity.
+  // First mask only, RGB only, causal AR on synth hard 11 / 12 / 13 / 14 and medium 7, with
+  // RelativeMotionOptions::unmasked_region_without_depth: 0.04 31.5 / 28.8 / 38.4 / 28.4 / 76.4
+  // (mean 40.7), 0.05 27.0 / 30.6 / 37.6 / 29.5 / 76.0 (40.1), 0.06 27.6 / 31.5 / 38.8 / 36.3 /
+  // 75.9 (42.0); neither, 23.7 / 24.2 / 33.2 / 27.0 / 72.4 (36.1).
+  double rendered_colour_match = 0.06;
+  int colour_match_min_brightness = 60;
   std::string Validate() const;
 };
 
@@ -104,17 +116,21 @@ class MaskPredictor {
   // so colour and depth may extend the mask up to a third of the silhouette's size beyond it;
   // from search_after_frames on (or without a pose) an unsupported prediction is replaced by
   // a whole-image search.
+  // `rendered_bgr`: the rendered colour of the predicted pose (empty: not compared; see
+  // rendered_colour_match).
   // `prior`: a shape prior that follows the image (the previous frame's mask moved by the
   // motion; empty: the rendered silhouette is the shape). With it the mask is decided around
   // the prior, and measured depth is checked against the depth range inside the prior as well
   // as against the rendering, so that an error of the pose does not become an error of the mask.
   MaskPrediction Predict(const FrameInput& frame, const cv::Mat& rendered_depth, double diameter_m,
-                         int unsupported_frames = 0, const cv::Mat& prior = {}) const;
+                         int unsupported_frames = 0, const cv::Mat& prior = {},
+                         const cv::Mat& rendered_bgr = {}) const;
   bool HasColourModel() const { return !colour_.Empty(); }
 
  private:
   MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
-                               double diameter_m, bool widen, const cv::Mat& prior) const;
+                               double diameter_m, bool widen, const cv::Mat& prior,
+                               const cv::Mat& rendered_bgr) const;
   // `max_distance_px` > 0: only blobs whose centre is that close to the last mask's.
   MaskPrediction Search(const FrameInput& frame, double max_distance_px = 0) const;
 

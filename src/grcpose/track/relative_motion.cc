@@ -124,8 +124,11 @@ std::optional<cv::Point2d> MaskCentroid(const cv::Mat& binary) {
 }
 
 // Returns false when a region is empty (object invisible in one of the frames).
+// `mask_images`: the images are set to one grey outside their masks (else only the regions
+// bound the corners and the tracks).
 bool PrepareFlow(const cv::Mat& prev_grey, const cv::Mat& cur_grey, const cv::Mat& prev_mask,
-                 const cv::Mat& cur_mask, const RelativeMotionOptions& options, FlowContext& ctx) {
+                 const cv::Mat& cur_mask, bool mask_images, const RelativeMotionOptions& options,
+                 FlowContext& ctx) {
   const cv::Size size = prev_grey.size();
   const cv::Mat prev_region = DilatedMask(prev_mask, size, options.mask_dilation_px);
   const cv::Mat cur_region = DilatedMask(cur_mask, size, options.mask_dilation_px);
@@ -151,8 +154,10 @@ bool PrepareFlow(const cv::Mat& prev_grey, const cv::Mat& cur_grey, const cv::Ma
   if (!prev_mask.empty() && !cur_mask.empty()) {
     const cv::Mat prev_in = prev_mask(roi) != 0, cur_in = cur_mask(roi) != 0;
     const double fill = cv::mean(ctx.prev_roi, prev_in)[0];
-    ctx.prev_roi.setTo(cv::Scalar(fill), ~prev_in);
-    ctx.cur_roi.setTo(cv::Scalar(fill), ~cur_in);
+    if (mask_images) {
+      ctx.prev_roi.setTo(cv::Scalar(fill), ~prev_in);
+      ctx.cur_roi.setTo(cv::Scalar(fill), ~cur_in);
+    }
     const cv::Mat window_kernel = cv::getStructuringElement(
         cv::MORPH_RECT, cv::Size(options.lk_window_px, options.lk_window_px));
     cv::erode(prev_in, ctx.prev_interior, window_kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
@@ -417,7 +422,10 @@ RelativeMotionReport EstimateRelativeMotion(const RelativeMotionInput& input,
   }
 
   FlowContext ctx;
-  if (!PrepareFlow(prev_grey, cur_grey, input.prev_mask, input.cur_mask, options, ctx)) {
+  const bool mask_images = !(options.unmasked_region_without_depth && input.cur_mask_is_region &&
+                             input.cur_depth.empty());
+  if (!PrepareFlow(prev_grey, cur_grey, input.prev_mask, input.cur_mask, mask_images, options,
+                   ctx)) {
     MarkInvalid(report, "object region empty in one of the frames");
     return report;
   }

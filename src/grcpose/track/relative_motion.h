@@ -56,7 +56,14 @@ struct RelativeMotionOptions {
   int min_inliers = 6;       // paper: at least 6 inliers
   // quality = inlier_ratio x min(1, num_inliers / full_quality_inliers).
   double full_quality_inliers = 30.0;
-  uint64_t seed = 0;             // RANSAC: Rng(seed, frame_index, "relative_motion")
+  uint64_t seed = 0;  // RANSAC: Rng(seed, frame_index, "relative_motion")
+  // Without current depth, when the current mask is only a search region
+  // (RelativeMotionInput::cur_mask_is_region), both images are tracked unmasked: the previous
+  // one masked to its silhouette and the current one to a wider region disagree all along the
+  // silhouette, and the forward-backward check loses the tracks. First mask only, RGB only,
+  // synth hard 11 scene 1 (a cube moving 40 px a frame): 53 -> 98 of 118 corners tracked at
+  // frame 1, and edges valid through frame 12 instead of 7.
+  bool unmasked_region_without_depth = true;
   std::string Validate() const;  // empty when valid
 };
 
@@ -73,6 +80,9 @@ struct RelativeMotionInput {
   cv::Mat prev_lift_depth;
   double object_diameter_m = 0;  // d_o; <= 0 uses the absolute Kabsch threshold only
   uint64_t frame_index = 0;      // seeds RANSAC
+  // cur_mask bounds where the object may lie (a frame without a mask: the last silhouette,
+  // dilated); it is not the object's silhouette.
+  bool cur_mask_is_region = false;
 };
 
 enum class MotionMethod : int {

@@ -233,10 +233,12 @@ RelativeMotionInput Tracker::MotionInput(const FrameInput& frame, const cv::Mat&
 }
 
 RelativeMotionReport Tracker::EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
-                                             const cv::Mat& cur_mask) const {
+                                             const cv::Mat& cur_mask,
+                                             bool cur_mask_is_region) const {
   if (!previous_.valid) return {};
-  RelativeMotionReport report =
-      EstimateRelativeMotion(MotionInput(frame, gray, cur_mask), options_.motion);
+  RelativeMotionInput input = MotionInput(frame, gray, cur_mask);
+  input.cur_mask_is_region = cur_mask_is_region;
+  RelativeMotionReport report = EstimateRelativeMotion(input, options_.motion);
   if (!report.edge.Valid() || !last_pose_ || options_.max_edge_motion_rel <= 0) return report;
   // An edge that moves the object by more than max_edge_motion_rel diameters in one frame is a
   // wrong fit (tracks on an occluder, a lift at a wrong estimate), not a motion.
@@ -298,10 +300,13 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
           : unsupported_mask_frames_;
   auto predict_at = [&](const Sim3d& world_motion) {
     const Sim3d cam_from_obj = frame.cam_from_world * (world_motion * world_from_obj);
-    const cv::Mat rendered =
-        RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera, kRenderDepth).depth;
-    return mask_predictor_.Predict(frame, rendered, diameter, unsupported,
-                                   MovedPreviousMask(frame, cam_from_obj));
+    const bool with_colour = options_.mask.rendered_colour_match > 0 &&
+                             frame.depth_kind != DepthKind::kMeasured &&
+                             estimator_.render_mesh().HasAppearance();
+    const RenderBuffers rendered = RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera,
+                                              kRenderDepth | (with_colour ? kRenderColor : 0u));
+    return mask_predictor_.Predict(frame, rendered.depth, diameter, unsupported,
+                                   MovedPreviousMask(frame, cam_from_obj), rendered.color);
   };
   if (!motion.edge.Valid()) return predict_at(Sim3d::Identity());
   // A motion edge fitted on a poor previous mask can carry the prediction off the object: an
@@ -317,7 +322,8 @@ bool Tracker::PredictMissingMask(StepFrame& state, StepResult& result) const {
   FrameInput& frame = state.frame;
   bool motion_done = false;
   if (frame.mask.empty() && options_.predict_missing_masks) {
-    result.motion = EstimateMotion(frame, state.gray, MotionRegion(frame));
+    result.motion =
+        EstimateMotion(frame, state.gray, MotionRegion(frame), /*cur_mask_is_region=*/true);
     result.ms_motion = MsSince(t0);
     t0 = Clock::now();
     const MaskPrediction prediction = PredictMask(frame, result.motion);

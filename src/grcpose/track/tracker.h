@@ -313,8 +313,10 @@ class Tracker {
   // dG_{t-1 -> t} from the previous frame to this one, inside `cur_mask`.
   RelativeMotionInput MotionInput(const FrameInput& frame, const cv::Mat& gray,
                                   const cv::Mat& cur_mask) const;
+  // (`cur_mask_is_region`: RelativeMotionInput::cur_mask_is_region.)
   RelativeMotionReport EstimateMotion(const FrameInput& frame, const cv::Mat& gray,
-                                      const cv::Mat& cur_mask) const;
+                                      const cv::Mat& cur_mask,
+                                      bool cur_mask_is_region = false) const;
   // For a frame without a mask, where the object can be: the last pose's silhouette dilated by
   // a quarter of its size (empty when there is no pose yet). Motion is estimated inside it.
   cv::Mat MotionRegion(const FrameInput& frame) const;
