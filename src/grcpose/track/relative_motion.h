@@ -61,8 +61,8 @@ struct RelativeMotionOptions {
   // (RelativeMotionInput::cur_mask_is_region), both images are tracked unmasked: the previous
   // one masked to its silhouette and the current one to a wider region disagree all along the
   // silhouette, and the forward-backward check loses the tracks. First mask only, RGB only,
-  // synth hard 11 scene 1 (a cube moving 40 px a frame): 53 -> 98 of 118 corners tracked at
-  // frame 1, and edges valid through frame 12 instead of 7.
+  // synth hard 11 scene 1 (a cube moving 40 px a frame), frame 1: 53 of 118 lifted corners
+  // tracked, 98 of 105 unmasked; edges valid through frame 12 instead of 7.
   bool unmasked_region_without_depth = true;
   std::string Validate() const;  // empty when valid
 };
