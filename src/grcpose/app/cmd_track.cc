@@ -1,5 +1,7 @@
 #include <fmt/core.h>
 
+#include <chrono>
+
 #include "grcpose/app/adapt_runner.h"
 #include "grcpose/app/commands.h"
 #include "grcpose/app/track_runner.h"
@@ -287,8 +289,9 @@ TrackJobOptions ResolveChoices(const TrackJobOptions& options, const TrackChoice
   return job;
 }
 
-// The bad frames and the speed of a finished job.
-void PrintSummary(const TrackJobSummary& s, const TrackJobOptions& job) {
+// The bad frames and the speed of a finished job (`wall_s`: the job's wall time, loading and
+// writing included; TrackJobSummary::seconds sums the tracks' own times, which run in parallel).
+void PrintSummary(const TrackJobSummary& s, const TrackJobOptions& job, double wall_s) {
   if (!s.bad_frames.empty()) {
     fmt::print(stderr, "grcpose: warning: skipped {} bad frame(s) of {} (no result rows for them):",
                s.bad_frames.size(), s.frames);
@@ -297,9 +300,11 @@ void PrintSummary(const TrackJobSummary& s, const TrackJobOptions& job) {
     }
     fmt::print(stderr, " (scene/object/im_id)\n");
   }
-  fmt::print("tracked {} track(s), {} frames in {:.1f} s ({:.1f} frames/s); results: {}\n",
-             s.tracks, s.frames, s.seconds, s.seconds > 0 ? s.frames / s.seconds : 0.0,
-             job.out.string());
+  fmt::print(
+      "tracked {} track(s), {} frames in {:.1f} s wall ({:.1f} frames/s; {:.1f} s of tracking "
+      "summed over the tracks); results: {}\n",
+      s.tracks, s.frames, wall_s, wall_s > 0 ? s.frames / wall_s : 0.0, s.seconds,
+      job.out.string());
 }
 
 }  // namespace
@@ -315,7 +320,10 @@ void AddTrackCommand(CLI::App& app) {
   AddMaskAndBadFrameOptions(cmd, *options, *choices);
   cmd->callback([options, choices] {
     const TrackJobOptions job = ResolveChoices(*options, *choices);
-    PrintSummary(RunTrackJob(job), job);
+    const auto start = std::chrono::steady_clock::now();
+    const TrackJobSummary summary = RunTrackJob(job);
+    PrintSummary(summary, job,
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   });
 }
 
