@@ -100,9 +100,7 @@ void EmissionScorer::SetFrame(const FrameInput& frame, const Observation& obs,
     roi_chroma_.create(n, n, CV_32FC2);
     for (int y = 0; y < n; ++y) {
       for (int x = 0; x < n; ++x) {
-        const cv::Vec3b c = bgr_roi.at<cv::Vec3b>(y, x);
-        const float sum = static_cast<float>(c[0]) + c[1] + c[2] + 3.0f;
-        roi_chroma_.at<cv::Vec2f>(y, x) = cv::Vec2f((c[2] + 1.0f) / sum, (c[1] + 1.0f) / sum);
+        roi_chroma_.at<cv::Vec2f>(y, x) = Chromaticity(bgr_roi.at<cv::Vec3b>(y, x));
       }
     }
   }
@@ -145,10 +143,9 @@ CandidateResiduals EmissionScorer::Score(const Sim3d& cam_from_obj, double suppo
         ++depth_count;
       }
       if (use_colour_) {
-        const cv::Vec3b c = buffers.color.at<cv::Vec3b>(y, x);
-        const float sum = static_cast<float>(c[0]) + c[1] + c[2] + 3.0f;
+        const cv::Vec2f r = Chromaticity(buffers.color.at<cv::Vec3b>(y, x));
         const cv::Vec2f o = roi_chroma_.at<cv::Vec2f>(y, x);
-        chroma_sum += std::abs((c[2] + 1.0f) / sum - o[0]) + std::abs((c[1] + 1.0f) / sum - o[1]);
+        chroma_sum += std::abs(r[0] - o[0]) + std::abs(r[1] - o[1]);
         ++chroma_count;
       }
     }

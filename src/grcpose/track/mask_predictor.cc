@@ -63,8 +63,8 @@ class RenderedChroma {
     const cv::Rect padded = cv::Rect(roi.x - 1, roi.y - 1, roi.width + 2, roi.height + 2) &
                             cv::Rect(0, 0, bgr.cols, bgr.rows);
     offset_ = padded.tl();
-    observed_ = Chromaticity(bgr(padded), cv::Mat(), min_brightness);
-    rendered_ = Chromaticity(rendered_bgr(padded), rendered_depth(padded), min_brightness);
+    observed_ = ChromaticityImage(bgr(padded), cv::Mat(), min_brightness);
+    rendered_ = ChromaticityImage(rendered_bgr(padded), rendered_depth(padded), min_brightness);
   }
   // -1 where the observed pixel is too dark or no rendered neighbour has a chromaticity.
   float Distance(int x, int y) const {
@@ -83,15 +83,14 @@ class RenderedChroma {
 
  private:
   // (-1, -1) where B + G + R is below min_brightness or (when `covered` is given) nothing is.
-  static cv::Mat Chromaticity(const cv::Mat& bgr, const cv::Mat& covered, int min_brightness) {
+  static cv::Mat ChromaticityImage(const cv::Mat& bgr, const cv::Mat& covered, int min_brightness) {
     cv::Mat out(bgr.size(), CV_32FC2, cv::Scalar(-1.0f, -1.0f));
     for (int y = 0; y < bgr.rows; ++y) {
       for (int x = 0; x < bgr.cols; ++x) {
         if (!covered.empty() && !(covered.at<float>(y, x) > 0)) continue;
         const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
         if (c[0] + c[1] + c[2] < min_brightness) continue;
-        const float sum = static_cast<float>(c[0]) + c[1] + c[2] + 3.0f;
-        out.at<cv::Vec2f>(y, x) = cv::Vec2f((c[2] + 1.0f) / sum, (c[1] + 1.0f) / sum);
+        out.at<cv::Vec2f>(y, x) = grcpose::Chromaticity(c);
       }
     }
     return out;

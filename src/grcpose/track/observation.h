@@ -15,6 +15,13 @@ namespace grcpose {
 class DescriptorExtractor;
 struct DenseDescriptors;
 
+// Chromaticity (r, g) / (r + g + b) of a BGR colour, each channel plus 1 (defined for black):
+// the colour with its brightness taken out, as the emission and the mask prediction compare it.
+inline cv::Vec2f Chromaticity(const cv::Vec3b& bgr) {
+  const float sum = static_cast<float>(bgr[0]) + bgr[1] + bgr[2] + 3.0f;
+  return cv::Vec2f((bgr[2] + 1.0f) / sum, (bgr[1] + 1.0f) / sum);
+}
+
 // Which scene geometry a frame carries (DESIGN.md §1, three lanes).
 enum class DepthKind { kNone, kMeasured, kProxy };
 const char* DepthKindName(DepthKind kind);

@@ -153,8 +153,8 @@ bool PrepareFlow(const cv::Mat& prev_grey, const cv::Mat& cur_grey, const cv::Ma
   ctx.cur_roi = cur_grey(roi).clone();
   if (!prev_mask.empty() && !cur_mask.empty()) {
     const cv::Mat prev_in = prev_mask(roi) != 0, cur_in = cur_mask(roi) != 0;
-    const double fill = cv::mean(ctx.prev_roi, prev_in)[0];
     if (mask_images) {
+      const double fill = cv::mean(ctx.prev_roi, prev_in)[0];
       ctx.prev_roi.setTo(cv::Scalar(fill), ~prev_in);
       ctx.cur_roi.setTo(cv::Scalar(fill), ~cur_in);
     }

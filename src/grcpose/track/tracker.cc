@@ -298,11 +298,11 @@ MaskPrediction Tracker::PredictMask(const FrameInput& frame,
       last_mask_searched_ && options_.mask.search_after_search
           ? std::max(unsupported_mask_frames_, options_.mask.search_after_frames)
           : unsupported_mask_frames_;
+  const bool with_colour = options_.mask.rendered_colour_match > 0 &&
+                           frame.depth_kind != DepthKind::kMeasured &&
+                           estimator_.render_mesh().HasAppearance();
   auto predict_at = [&](const Sim3d& world_motion) {
     const Sim3d cam_from_obj = frame.cam_from_world * (world_motion * world_from_obj);
-    const bool with_colour = options_.mask.rendered_colour_match > 0 &&
-                             frame.depth_kind != DepthKind::kMeasured &&
-                             estimator_.render_mesh().HasAppearance();
     const RenderBuffers rendered = RenderMesh(estimator_.render_mesh(), cam_from_obj, frame.camera,
                                               kRenderDepth | (with_colour ? kRenderColor : 0u));
     return mask_predictor_.Predict(frame, rendered.depth, diameter, unsupported,
