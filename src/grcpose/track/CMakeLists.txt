@@ -2,6 +2,7 @@
 # alignment, posterior-gated surface memory (paper §3, eqs. 5 and 7, Appendix A eq. A4).
 grcpose_module(track_temporal
   SOURCES temporal_filter.cc relative_motion.cc surface_memory.cc depth_scale.cc pool_schedule.cc
+          morphology.cc
   DEPS grcpose_solvers grcpose_geometry grcpose_core opencv_video opencv_imgproc)
 
 # Per-frame GRC-Pose (observation, GeoCorr-Matcher, FGH-Solver, emission, candidate pool) and

@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "grcpose/core/error.h"
+#include "grcpose/track/morphology.h"
 
 namespace grcpose {
 namespace {
@@ -190,8 +191,7 @@ void ColourModel::Learn(const cv::Mat& bgr, const cv::Mat& mask, int background_
   const int area = cv::countNonZero(fg_mask);
   if (area == 0 || rate <= 0) return;
   const cv::Rect roi = Padded(cv::boundingRect(fg_mask), background_band_px + 1, bgr.size());
-  cv::Mat outer;
-  cv::dilate(fg_mask(roi), outer, Ellipse(background_band_px));
+  const cv::Mat outer = DilateByEllipse(fg_mask(roi), std::max(1, background_band_px));
   const size_t n = static_cast<size_t>(bins_) * bins_ * bins_;
   std::vector<float> fg(n, 0.f), bg(n, 0.f);
   double fg_sum = 0, bg_sum = 0;
@@ -326,9 +326,9 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   const int size_px = std::max(shape_box.width, shape_box.height);
   const int reach = std::max(band, widen ? size_px / 3 : size_px / 6);
   const cv::Rect roi = Padded(box, reach + 1, frame.bgr.size());
-  cv::Mat inner, outer;
+  cv::Mat inner;
   cv::erode(shape(roi), inner, Ellipse(band));
-  cv::dilate(shape(roi), outer, Ellipse(reach));
+  const cv::Mat outer = DilateByEllipse(shape(roi), std::max(1, reach));
   const cv::Mat p = colour_.ForegroundProbability(frame.bgr, roi);
   // Without measured depth, the observed colour is compared with the rendered surface's where
   // no depth is read.

@@ -5,6 +5,8 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 
+#include "grcpose/track/morphology.h"
+
 namespace grcpose {
 namespace {
 
@@ -55,10 +57,6 @@ std::optional<cv::Point> BestPlacement(const cv::Mat& observed, const cv::Mat& g
   return chosen;
 }
 
-cv::Mat Disc(int radius) {
-  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
-}
-
 }  // namespace
 
 std::string OcclusionHintOptions::Validate() const {
@@ -87,10 +85,7 @@ OcclusionHintMask OcclusionHint(const cv::Mat& mask, const cv::Mat& predicted_si
   if (mask_area >= options.max_area_ratio * predicted_area) return {};
   const cv::Rect box = cv::boundingRect(predicted);
   const int radius = static_cast<int>(options.grow_rel * std::max(box.width, box.height) + 0.5);
-  cv::Mat grown = predicted;
-  if (radius > 0) {
-    cv::dilate(predicted, grown, Disc(radius));
-  }
+  cv::Mat grown = DilateByEllipse(predicted, radius);
   cv::Point shift_px(0, 0);
   const int inside = cv::countNonZero(observed & grown);
   if (inside < options.min_inside * mask_area) {

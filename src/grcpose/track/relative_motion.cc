@@ -12,6 +12,7 @@
 #include "grcpose/core/rng.h"
 #include "grcpose/solvers/pnp.h"
 #include "grcpose/solvers/sim3_ransac.h"
+#include "grcpose/track/morphology.h"
 
 namespace grcpose {
 namespace {
@@ -48,13 +49,7 @@ void CheckCamera(const PinholeCamera& camera, const cv::Size& size, const char* 
 
 cv::Mat DilatedMask(const cv::Mat& mask, const cv::Size& size, int radius) {
   if (mask.empty()) return cv::Mat(size, CV_8U, cv::Scalar(255));
-  cv::Mat binary = mask != 0;
-  if (radius <= 0) return binary;
-  cv::Mat dilated;
-  const cv::Mat kernel =
-      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
-  cv::dilate(binary, dilated, kernel);
-  return dilated;
+  return DilateByEllipse(mask, radius);
 }
 
 bool ValidDepth(float z) { return std::isfinite(z) && z > 0.0f; }

@@ -10,6 +10,7 @@
 #include "grcpose/core/parallel.h"
 #include "grcpose/mesh/simplify.h"
 #include "grcpose/render/rasterizer.h"
+#include "grcpose/track/morphology.h"
 
 namespace grcpose {
 namespace {
@@ -260,10 +261,7 @@ cv::Mat Tracker::MotionRegion(const FrameInput& frame) const {
   if (cv::countNonZero(region) == 0) return region;
   const cv::Rect box = cv::boundingRect(region);
   const int radius = std::max(8, static_cast<int>(0.25 * std::max(box.width, box.height)));
-  cv::dilate(
-      region > 0, region,
-      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
-  return region;
+  return DilateByEllipse(region, radius);
 }
 
 // The previous frame's mask, when it was given or reliably predicted, moved in the image as the
