@@ -422,6 +422,35 @@ TEST(MaskPredictor, AShapePriorKeepsTheMaskOnTheObjectWhenThePoseIsOff) {
   EXPECT_LT(MaskIoU(pose_only.mask, truth), 0.8);
 }
 
+// The previous mask took in an object-coloured look-alike far from the object (a stray blob):
+// beyond prior_reach_rel silhouette sizes of the predicted silhouette it no longer guides the
+// mask, which keeps to the object; with the whole prior (0) the look-alike stays in the mask.
+TEST(MaskPredictor, AStrayBlobOfThePreviousMaskIsNotCarriedOn) {
+  const cv::Point object(80, 60), look_alike(18, 100);
+  for (const bool with_depth : {true, false}) {
+    FrameInput frame = DiscFrame({{object, 0.5f}, {look_alike, 0.5f}});
+    FrameInput first = DiscFrame({{object, 0.5f}});
+    if (!with_depth) {
+      frame.depth = first.depth = cv::Mat();
+      frame.depth_kind = first.depth_kind = DepthKind::kNone;
+    }
+    const cv::Mat prior = DiscMask(object) | DiscMask(look_alike);
+    MaskPredictorOptions options;
+    MaskPredictor near(options);
+    options.prior_reach_rel = 0;
+    MaskPredictor whole(options);
+    for (MaskPredictor* p : {&near, &whole}) p->Observe(first, DiscMask(object), true);
+    const cv::Mat rendered = RenderedDisc(object, 0.5f);
+    const MaskPrediction kept_near = near.Predict(frame, rendered, 0.1, 0, prior);
+    const MaskPrediction kept_whole = whole.Predict(frame, rendered, 0.1, 0, prior);
+    EXPECT_GE(MaskIoU(kept_near.mask, DiscMask(object)), 0.9) << "depth " << with_depth;
+    EXPECT_LT(MaskIoU(kept_whole.mask, DiscMask(object)), 0.7) << "depth " << with_depth;
+  }
+  MaskPredictorOptions bad;
+  bad.prior_reach_rel = -1;
+  EXPECT_FALSE(bad.Validate().empty());
+}
+
 // The object moved 35 px (its radius is 20) and the pose did not follow: the silhouette of the
 // pose is unsupported, and an object-coloured blob near the last mask is taken instead. A
 // look-alike as far from the last mask as the object's size is not (that takes the whole-image

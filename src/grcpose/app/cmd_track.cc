@@ -115,6 +115,10 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
                   "object-coloured blob within this many silhouette sizes of the last mask "
                   "(0 = no near search)")
       ->capture_default_str();
+  cmd->add_option("--mask-prior-reach", options.tracker.mask.prior_reach_rel,
+                  "First mask only: the previous mask guides the next one only within this many "
+                  "silhouette sizes of the predicted silhouette (0 = all of it)")
+      ->capture_default_str();
   cmd->add_option("--mask-min-support-depth", options.tracker.mask.min_support_measured_depth,
                   "First mask only: a predicted mask is reliable when at least this fraction of "
                   "the predicted silhouette agrees with measured depth (and colour)")

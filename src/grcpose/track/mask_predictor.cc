@@ -161,6 +161,7 @@ std::string MaskPredictorOptions::Validate() const {
   if (min_pixels < 1) return "mask min_pixels must be >= 1";
   if (search_after_frames < 0) return "mask search_after_frames must be >= 0";
   if (!(near_search_radius >= 0)) return "mask near_search_radius must be >= 0";
+  if (!(prior_reach_rel >= 0)) return "mask prior_reach_rel must be >= 0";
   if (!(search_max_depth_ratio >= 1)) return "mask search_max_depth_ratio must be >= 1";
   if (!(search_max_metric_ratio >= search_min_area_ratio)) {
     return "mask search_max_metric_ratio must be >= search_min_area_ratio";
@@ -300,6 +301,20 @@ MaskPrediction MaskPredictor::Predict(const FrameInput& frame, const cv::Mat& re
   return prediction;
 }
 
+// The shape prior's pixels (0/255) within prior_reach_rel silhouette sizes of the silhouette's
+// bounding box; empty without a prior.
+cv::Mat MaskPredictor::PriorNearSilhouette(const cv::Mat& prior, const cv::Mat& silhouette) const {
+  if (prior.empty()) return {};
+  const cv::Mat binary = prior > 0;
+  if (options_.prior_reach_rel <= 0) return binary;
+  const cv::Rect box = cv::boundingRect(silhouette);
+  const int pad = static_cast<int>(options_.prior_reach_rel * std::max(box.width, box.height));
+  const cv::Rect keep = Padded(box, pad, prior.size());
+  cv::Mat near(prior.size(), CV_8U, cv::Scalar(0));
+  binary(keep).copyTo(near(keep));
+  return near;
+}
+
 // The rendered silhouette S of the predicted pose, decided pixel by pixel inside its dilation
 // (by a sixth of its size, a third when `widen`; at least band_px). Depth, where measured, rejects
 // pixels off the rendered surface (occluders in front, background behind) and, outside S, pixels
@@ -316,8 +331,9 @@ MaskPrediction MaskPredictor::FromRendering(const FrameInput& frame, const cv::M
   const cv::Mat silhouette = rendered_depth > 0;
   const int area = cv::countNonZero(silhouette);
   if (area < options_.min_pixels) return out;
-  const bool use_prior = !prior.empty() && cv::countNonZero(prior) >= options_.min_pixels;
-  const cv::Mat shape = use_prior ? cv::Mat(prior > 0) : silhouette;
+  const cv::Mat near_prior = PriorNearSilhouette(prior, silhouette);
+  const bool use_prior = !near_prior.empty() && cv::countNonZero(near_prior) >= options_.min_pixels;
+  const cv::Mat shape = use_prior ? near_prior : silhouette;
   const cv::Rect shape_box = cv::boundingRect(shape);
   const cv::Rect box = shape_box | cv::boundingRect(silhouette);
   const int band = options_.band_px;

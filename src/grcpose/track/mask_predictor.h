@@ -49,6 +49,12 @@ struct MaskPredictorOptions {
   // centre (a fast move without a motion edge leaves the unmoved silhouette beside the object;
   // hard 11 scene 0 at frame 13: 20 px on a 60 px mug). 0: no near search.
   double near_search_radius = 1.0;
+  // The moved previous mask is the shape prior only within this many silhouette sizes of the
+  // rendered silhouette's bounding box; beyond it the prior is dropped. A stray object-coloured
+  // blob that got into one mask stays in the next (inside the prior the colour needs less), and
+  // the region the mask is decided in grows with it to the whole image (hard 13 RGB only, first
+  // mask only: p90 of the mask time 77 ms). 0: the whole moved mask.
+  double prior_reach_rel = 0.5;
   // With measured depth, a searched blob's area in square metres is within
   // [search_min_area_ratio, search_max_metric_ratio] of the given mask's (a look-alike at
   // another distance has a plausible pixel area but not a plausible size).
@@ -131,6 +137,7 @@ class MaskPredictor {
   MaskPrediction FromRendering(const FrameInput& frame, const cv::Mat& rendered_depth,
                                double diameter_m, bool widen, const cv::Mat& prior,
                                const cv::Mat& rendered_bgr) const;
+  cv::Mat PriorNearSilhouette(const cv::Mat& prior, const cv::Mat& silhouette) const;
   // `max_distance_px` > 0: only blobs whose centre is that close to the last mask's.
   MaskPrediction Search(const FrameInput& frame, double max_distance_px = 0) const;
 
