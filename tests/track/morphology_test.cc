@@ -43,7 +43,9 @@ TEST(DilateByEllipse, WorksOnAViewAndOnEdgeCases) {
   image.at<uint8_t>(5, 5) = 255;  // outside the view: not dilated into it
   image.at<uint8_t>(20, 30) = 255;
   const cv::Mat view = image(cv::Rect(10, 10, 30, 25));
-  EXPECT_EQ(Differing(DilateByEllipse(view, 6), CvDilate(view, 6)), 0);
+  for (const int radius : {6, 16}) {
+    EXPECT_EQ(Differing(DilateByEllipse(view, radius), CvDilate(view, radius)), 0) << radius;
+  }
   EXPECT_EQ(cv::countNonZero(DilateByEllipse(cv::Mat::zeros(9, 9, CV_8U), 4)), 0);
   const cv::Mat same = DilateByEllipse(image, 0);
   EXPECT_EQ(cv::countNonZero(same), 2);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 #include <vector>
 
 namespace grcpose {
@@ -41,11 +42,8 @@ void SquaredDistance1d(const double* cost, int n, double* d, std::vector<int>& r
   }
 }
 
-}  // namespace
-
-cv::Mat DilateByEllipse(const cv::Mat& mask, int radius_px) {
-  CV_Assert(mask.type() == CV_8U);
-  if (radius_px <= 0 || cv::countNonZero(mask) == 0) return mask != 0;
+// The envelope on the mask's bounding box grown by the radius (nothing beyond it is reached).
+cv::Mat EnvelopeDilation(const cv::Mat& mask, int radius_px) {
   // The element's row dy spans |dx| <= round(sqrt(r^2 - dy^2)), that is (no ties: the left
   // side is an integer plus 1/4) g(|dx|)^2 + dy^2 <= r^2 with g(0) = 0, g(h) = h - 1/2 else.
   // Row pass: g(h)^2 of the horizontal distance h to the nearest mask pixel of the row, stored
@@ -79,6 +77,32 @@ cv::Mat DilateByEllipse(const cv::Mat& mask, int radius_px) {
       if (d[y] <= r2) out.at<uint8_t>(y, x) = 255;
     }
   }
+  return out;
+}
+
+}  // namespace
+
+cv::Mat DilateByEllipse(const cv::Mat& mask, int radius_px) {
+  CV_Assert(mask.type() == CV_8U);
+  const cv::Mat binary = mask != 0;
+  if (radius_px <= 0) return binary;
+  // Up to about this radius cv::dilate is the faster of the two (0.1 ms at 3 px on 640x480,
+  // against 1.5 ms for the envelope on the whole image).
+  constexpr int kMaxDirectRadius = 10;
+  if (radius_px <= kMaxDirectRadius) {
+    cv::Mat out;
+    cv::dilate(binary, out,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE,
+                                         cv::Size(2 * radius_px + 1, 2 * radius_px + 1)));
+    return out;
+  }
+  const cv::Rect box = cv::boundingRect(binary);
+  cv::Mat out(mask.size(), CV_8U, cv::Scalar(0));
+  if (box.empty()) return out;
+  const cv::Rect reach = cv::Rect(box.x - radius_px, box.y - radius_px, box.width + 2 * radius_px,
+                                  box.height + 2 * radius_px) &
+                         cv::Rect(0, 0, mask.cols, mask.rows);
+  EnvelopeDilation(binary(reach), radius_px).copyTo(out(reach));
   return out;
 }
 
