@@ -140,6 +140,10 @@ if "$G" adapt --help > /dev/null 2>&1 && "$G" track --dataset "$D" --scene 0 --m
   [ -s "$W/b_parent.csv" ] && [ -s "$W/b_raw.csv" ] || fail "grcpose adapt wrote no parent / raw"
   head -c 100 "$W/bank.bin" > "$W/short.bin"
   expect_error "short.bin" "$W/s.csv" -- adapt --bank "$W/short.bin" --out "$W/s.csv"
+  # The module is loaded at run time: without a usable one --adapt names the file it tried.
+  GRCPOSE_TORCH_MODULE=$W/no_module.so expect_error "no_module.so" "$W/m.csv" -- track \
+    --dataset "$D" --scene 0 --adapt --out "$W/m.csv"
+  "$G" --version | grep -q "posterior adapter: /" || fail "--version names no adapter module"
 else
   grep -q "libtorch" "$W/a.err" || fail "track --adapt failed: $(cat "$W/a.err")"
   expect_error "libtorch" "$W/a.csv" -- track --dataset "$D" --scene 0 --adapt --out "$W/a.csv"

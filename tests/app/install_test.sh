@@ -11,6 +11,13 @@ G=$B/src/grcpose/app/grcpose
 cmake --install "$B" --prefix "$W/prefix" > "$W/install.log" 2>&1 || fail "cmake --install: $(tail -5 "$W/install.log")"
 [ -f "$W/prefix/include/grcpose/grcpose.h" ] || fail "umbrella header not installed"
 [ -f "$W/prefix/lib/cmake/grcpose/grcposeConfig.cmake" ] || fail "grcposeConfig.cmake not installed"
+# The posterior adapter's libtorch module, where one was built: installed beside the libraries,
+# and found there by the installed program (not in the build tree).
+if [ -f "$B/lib/grcpose/libgrcpose_torch.so" ]; then
+  [ -f "$W/prefix/lib/grcpose/libgrcpose_torch.so" ] || fail "libgrcpose_torch.so not installed"
+  "$W/prefix/bin/grcpose" --version | grep -qF "posterior adapter: $W/prefix/lib/grcpose/" \
+    || fail "the installed grcpose does not load the installed module: $("$W/prefix/bin/grcpose" --version)"
+fi
 cmake -S "$S/examples/track_video" -B "$W/example" -DCMAKE_PREFIX_PATH="$W/prefix" \
   -DCMAKE_BUILD_TYPE=Release > "$W/example.log" 2>&1 || fail "example configure: $(tail -20 "$W/example.log")"
 cmake --build "$W/example" -j 2 >> "$W/example.log" 2>&1 || fail "example build: $(tail -20 "$W/example.log")"

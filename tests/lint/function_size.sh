@@ -25,12 +25,11 @@ for entry in json.load(open(sys.argv[1])):
 ' "$database" "$source_dir/src/grcpose" | sort -u)
 mapfile -t present < <(find "$(realpath "$source_dir/src/grcpose")" -name '*.cc' | sort)
 missing=$(comm -13 <(printf '%s\n' "${listed[@]}") <(printf '%s\n' "${present[@]}"))
-# A build alternative X_stub.cc (compiled instead of X.cc when an optional library is missing,
-# e.g. nn/posterior_adapter_stub.cc without libtorch) is exempt while X.cc is in the database.
+# A file built only with an optional library (X_torch.cc, the libtorch module, built when
+# GRCPOSE_WITH_TORCH is on) is exempt where that build leaves it out.
 exempt=()
 for f in $missing; do
-  real=${f%_stub.cc}.cc
-  if [ "$real" != "$f" ] && printf '%s\n' "${listed[@]}" | grep -qxF "$real"; then
+  if [[ "$f" == *_torch.cc ]]; then
     exempt+=("$f")
   fi
 done

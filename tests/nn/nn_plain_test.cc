@@ -1,10 +1,14 @@
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <string>
 
 #include "grcpose/core/error.h"
 #include "grcpose/geometry/so3.h"
 #include "grcpose/nn/adapter.h"
+#include "grcpose/nn/adapter_backend.h"
 #include "grcpose/nn/bank_io.h"
 #include "nn/nn_testing.h"
 #include "testing/testing.h"
@@ -71,14 +75,38 @@ TEST(BankFile, RoundTripsAndRejectsDamage) {
   EXPECT_THROW(ReadBankFile(testing::TempDir() / "missing.bin"), InputError);
 }
 
-TEST(Adapter, WithoutTorchAdaptIsAClearOptionsError) {
-  if (AdapterAvailable()) GTEST_SKIP() << "built with libtorch";
+// Runs where no torch module can be loaded: a build without libtorch, and the ctest
+// Adapter.WithoutTheTorchModule, which points GRCPOSE_TORCH_MODULE at a missing file.
+TEST(Adapter, WithoutTheTorchModuleAdaptIsAClearOptionsError) {
+  if (AdapterAvailable()) GTEST_SKIP() << "the torch module loaded: " << AdapterModule().path;
   const CandidateBank bank = SyntheticBank(TestSeed());
   try {
     AdaptSequence({&bank, ForwardBackward(bank)}, AdaptOptions{});
     FAIL() << "no error";
   } catch (const OptionsError& e) {
-    EXPECT_NE(std::string(e.what()).find("libtorch"), std::string::npos) << e.what();
+    const std::string what = e.what();
+    EXPECT_NE(what.find("libtorch"), std::string::npos) << what;
+    EXPECT_NE(what.find("libgrcpose_torch.so"), std::string::npos) << what;
+    if (const char* chosen = std::getenv("GRCPOSE_TORCH_MODULE"); chosen != nullptr) {
+      EXPECT_NE(what.find(chosen), std::string::npos) << "names the file it tried: " << what;
+    }
+  }
+}
+
+TEST(Adapter, AModuleFileThatCannotBeUsedIsNamedWithTheReason) {
+  const std::filesystem::path dir = testing::TempDir();
+  EXPECT_EQ(TryAdapterModule(dir / "missing.so"), "no such file");
+  const std::filesystem::path text = dir / "not_a_library.so";
+  std::ofstream(text) << "not an ELF file\n";
+  EXPECT_FALSE(TryAdapterModule(text).empty());
+  // A real shared library without the entry points.
+  const std::filesystem::path libm = "/lib/x86_64-linux-gnu/libm.so.6";
+  if (std::filesystem::exists(libm)) {
+    const std::string why = TryAdapterModule(libm);
+    EXPECT_NE(why.find("no entry points"), std::string::npos) << why;
+  }
+  if (AdapterAvailable()) {
+    EXPECT_EQ(TryAdapterModule(AdapterModule().path), "");
   }
 }
 

@@ -149,9 +149,7 @@ std::optional<PoseEstimate> AdaptedRow(const StoredTrack& track, size_t k,
 
 int RunAdaptJob(const AdaptJobOptions& options) {
   if (const std::string e = options.adapt.Validate(); !e.empty()) throw OptionsError(e);
-  if (!AdapterAvailable()) {
-    throw OptionsError("grcpose adapt needs grcpose built with libtorch (GRCPOSE_WITH_TORCH=ON)");
-  }
+  RequireAdapter("grcpose adapt");
   const std::vector<StoredTrack> tracks = ReadBankFile(options.bank);
   size_t planned = 0;
   for (const StoredTrack& t : tracks) planned += PlannedAdaptSteps(options.adapt, t.bank.size());

@@ -2,8 +2,18 @@
 
 #include "grcpose/app/adapt_runner.h"
 #include "grcpose/app/commands.h"
+#include "grcpose/nn/adapter_backend.h"
 
 namespace grcpose::app {
+
+std::string AdapterModuleLine() {
+  const AdapterModuleStatus& module = AdapterModule();
+  if (module.error.empty()) return "posterior adapter: " + module.path.string();
+  const size_t tried = module.error.find('\n');
+  return "posterior adapter: unavailable (libgrcpose_torch.so, built with GRCPOSE_WITH_TORCH=ON); "
+         "tried:" +
+         (tried == std::string::npos ? std::string(" nothing") : module.error.substr(tried));
+}
 
 void AddAdaptCommand(CLI::App& app) {
   auto options = std::make_shared<AdaptJobOptions>();

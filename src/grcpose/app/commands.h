@@ -11,5 +11,7 @@ void AddEvalCommand(CLI::App& app);
 void AddTrackCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 void AddAdaptCommand(CLI::App& app);
+// One line for --version: the libtorch module the posterior adapter loads, or why there is none.
+std::string AdapterModuleLine();
 
 }  // namespace grcpose::app

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <exception>
 #include <new>
+#include <string>
 
 #include "grcpose/app/commands.h"
 #include "grcpose/core/allocator.h"
@@ -15,6 +16,13 @@ int main(int argc, char** argv) {
   grcpose::KeepFreedMemoryInProcess();  // faster frames on VMs; see core/allocator.h
   CLI::App app{"grcpose: prior-free 6D object pose tracking (GRC-Pose)"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", [] {
+    std::string text = "grcpose " GRCPOSE_VERSION;
+#ifdef GRCPOSE_HAVE_CMD_ADAPT
+    text += "\n" + grcpose::app::AdapterModuleLine();
+#endif
+    return text;
+  });
 #ifdef GRCPOSE_HAVE_CMD_DEMO
   grcpose::app::AddDemoCommand(app);
 #endif

@@ -834,11 +834,7 @@ void CheckAdaptOptions(const TrackJobOptions& options) {
     if (!options.adapt) throw OptionsError("--mode adapt / adapt_raw needs --adapt");
     if (options.framewise)
       throw OptionsError("--adapt needs the temporal tracker (not --framewise)");
-    if (!AdapterAvailable()) {
-      throw OptionsError(
-          "--adapt needs grcpose built with libtorch (GRCPOSE_WITH_TORCH=ON, Debian "
-          "package libtorch-dev); this build has none");
-    }
+    RequireAdapter("--adapt");
     if (const std::string e = options.adapt_options.Validate(); !e.empty()) {
       throw OptionsError("--adapt: " + e);
     }

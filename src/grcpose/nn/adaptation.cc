@@ -369,9 +369,7 @@ AdaptationResult AdaptSequence(const AdaptationInput& input, const AdaptOptions&
                                const AdaptProgress& progress) {
   if (const std::string e = options.Validate(); !e.empty())
     throw OptionsError("AdaptOptions: " + e);
-  if (!AdapterAvailable()) {
-    throw OptionsError("--adapt needs grcpose built with libtorch (GRCPOSE_WITH_TORCH=ON)");
-  }
+  RequireAdapter("--adapt");
   CheckInput(input);
   switch (options.protocol) {
     case AdaptProtocol::kAllFrame:

@@ -2,8 +2,9 @@
 
 // Sequence-specific self-supervised adaptation (paper §3.4; Appendix A "Posterior adapter",
 // "Sequence-Specific Self-Supervised Adaptation", "Bounded output fusion"; Algorithm 1 lines
-// 12-15). A plain C++ interface: the network and its training live in posterior_adapter.cc, the
-// only translation unit that includes torch (pimpl), so nothing else in the build sees torch.
+// 12-15). A plain C++ interface: the network and its training live in posterior_adapter_torch.cc,
+// the only translation unit that includes torch, built as a module that is loaded at run time
+// (adapter_backend.h), so nothing else in the build links or loads torch.
 
 #include <cstdint>
 #include <filesystem>
@@ -17,9 +18,12 @@
 
 namespace grcpose {
 
-// Whether this build has libtorch (GRCPOSE_WITH_TORCH). Without it every function below that
-// needs the network throws OptionsError naming the build option.
+// Whether grcpose's libtorch module (libgrcpose_torch.so, nn/adapter_backend.h) can be loaded; it
+// is loaded on the first call. Without it every function below that needs the network throws
+// OptionsError naming the files tried and the build option (GRCPOSE_WITH_TORCH).
 bool AdapterAvailable();
+// Throws that OptionsError, prefixed with `who` (e.g. "--adapt"), when the module cannot be used.
+void RequireAdapter(const std::string& who);
 
 enum class AdaptProtocol {
   kAllFrame,      // adapt on the whole recording, decode it
