@@ -1,6 +1,7 @@
 // Start-up cost of a track (issue 13 item 4): ObjectModel::FromMesh on the shared YCB mustard
 // bottle (onboarding and the 162-view template bank), built from scratch and loaded from its cache.
-// Counters give onboarding and template-bank time separately (ms).
+// Counters give onboarding and template-bank time separately (ms). GRCPOSE_BENCH_MESH=<file>
+// measures another mesh instead, as a generated mesh (MeshKind::kGenerated).
 //
 //   build/bench/track/bench_startup --benchmark_counters_tabular=true
 
@@ -8,6 +9,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -18,11 +20,17 @@
 namespace grcpose {
 namespace {
 
+const char* OtherMesh() { return std::getenv("GRCPOSE_BENCH_MESH"); }
+
 const std::filesystem::path& MeshPath() {
-  static const std::filesystem::path path = std::filesystem::path(GRCPOSE_SHARED_DATA_DIR) /
-                                            "meshes/ycb_mustard_bottle/mustard_bottle.obj";
+  static const std::filesystem::path path =
+      OtherMesh() != nullptr ? std::filesystem::path(OtherMesh())
+                             : std::filesystem::path(GRCPOSE_SHARED_DATA_DIR) /
+                                   "meshes/ycb_mustard_bottle/mustard_bottle.obj";
   return path;
 }
+
+MeshKind Kind() { return OtherMesh() != nullptr ? MeshKind::kGenerated : MeshKind::kMetricCad; }
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -32,7 +40,7 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 void BM_ObjectModelBuild(benchmark::State& state) {
   const Mesh mesh = LoadMesh(MeshPath());
   ObjectModelOptions options;
-  options.kind = MeshKind::kMetricCad;
+  options.kind = Kind();
   options.descriptor_threads = static_cast<int>(state.range(0));
   double ms_onboarding = 0, ms_total = 0;
   int n = 0;
@@ -55,7 +63,7 @@ BENCHMARK(BM_ObjectModelBuild)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->I
 
 void BM_ObjectModelFromCache(benchmark::State& state) {
   ObjectModelOptions options;
-  options.kind = MeshKind::kMetricCad;
+  options.kind = Kind();
   options.cache_path = std::filesystem::temp_directory_path() /
                        ("grcpose-bench-startup-" + std::to_string(::getpid()) + ".grcpose-model");
   ObjectModel::FromMesh(MeshPath(), options);  // writes the cache
