@@ -21,6 +21,10 @@ fi
 cmake -S "$S/examples/track_video" -B "$W/example" -DCMAKE_PREFIX_PATH="$W/prefix" \
   -DCMAKE_BUILD_TYPE=Release > "$W/example.log" 2>&1 || fail "example configure: $(tail -20 "$W/example.log")"
 cmake --build "$W/example" -j 2 >> "$W/example.log" 2>&1 || fail "example build: $(tail -20 "$W/example.log")"
+if [ -f "$B/lib/grcpose/libgrcpose_torch.so" ]; then
+  grep -qF "grcpose torch module: $W/prefix/lib/grcpose/libgrcpose_torch.so" "$W/example.log" \
+    || fail "grcposeConfig.cmake does not name the installed torch module"
+fi
 "$G" synth --out "$W/ds" --seed 4 --scenes 1 --frames 5 --width 320 --height 240 > /dev/null \
   || fail "synth failed"
 python3 "$S/tests/app/make_ycb_folder.py" "$W/ds" "$W/seq" --first-mask-only || fail "YCB folder"
