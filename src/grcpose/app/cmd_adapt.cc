@@ -9,10 +9,11 @@ namespace grcpose::app {
 std::string AdapterModuleLine() {
   const AdapterModuleStatus& module = AdapterModule();
   if (module.error.empty()) return "posterior adapter: " + module.path.string();
-  const size_t tried = module.error.find('\n');
-  return "posterior adapter: unavailable (libgrcpose_torch.so, built with GRCPOSE_WITH_TORCH=ON); "
-         "tried:" +
-         (tried == std::string::npos ? std::string(" nothing") : module.error.substr(tried));
+  std::string line =
+      "posterior adapter: unavailable (libgrcpose_torch.so, built with GRCPOSE_WITH_TORCH=ON); "
+      "tried:";
+  for (const std::string& tried : module.tried) line += "\n  " + tried;
+  return line;
 }
 
 void AddAdaptCommand(CLI::App& app) {

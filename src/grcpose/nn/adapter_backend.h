@@ -10,6 +10,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <string>
+#include <vector>
 
 #include "grcpose/nn/posterior_adapter.h"
 
@@ -45,6 +47,7 @@ using AdapterBackendCreateFn = AdapterBackend* (*)(const AdapterTraining* traini
 struct AdapterModuleStatus {
   std::filesystem::path path;
   std::string error;
+  std::vector<std::string> tried;  // "<file>: <why it could not be used>", in search order
 };
 const AdapterModuleStatus& AdapterModule();
 // Loads one given file (tests): the error, or empty when it is a usable module.

@@ -86,7 +86,6 @@ struct ModuleState {
 
 ModuleState FindModule() {
   ModuleState state;
-  std::string tried;
   for (const fs::path& path : ModuleCandidates()) {
     const OpenedModule opened = OpenModule(path);
     if (opened.error.empty()) {
@@ -94,8 +93,10 @@ ModuleState FindModule() {
       state.create = opened.create;
       return state;
     }
-    tried += "\n  " + path.string() + ": " + opened.error;
+    state.status.tried.push_back(path.string() + ": " + opened.error);
   }
+  std::string tried;
+  for (const std::string& line : state.status.tried) tried += "\n  " + line;
   state.status.error =
       "the posterior adapter needs grcpose's libtorch module " + std::string(kModuleFile) +
       ", which grcpose builds and installs when configured with GRCPOSE_WITH_TORCH=ON (Debian "
