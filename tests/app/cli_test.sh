@@ -138,6 +138,14 @@ if "$G" adapt --help > /dev/null 2>&1 && "$G" track --dataset "$D" --scene 0 --m
   "$G" adapt --bank "$W/bank.bin" --out "$W/b.csv" --adapt-steps 1 > /dev/null 2>&1 \
     || fail "grcpose adapt on the stored bank failed"
   [ -s "$W/b_parent.csv" ] && [ -s "$W/b_raw.csv" ] || fail "grcpose adapt wrote no parent / raw"
+  # --adapt-release parent: the released pose starts from the geometric parent's row, which the
+  # NMS'd bank leaves unfused; the default starts from the adapted MAP's (Algorithm 1 line 16).
+  "$G" adapt --bank "$W/bank.bin" --out "$W/p.csv" --adapt-steps 1 --adapt-release parent \
+    --diagnostics "$W/p.json" > /dev/null 2>&1 || fail "grcpose adapt --adapt-release parent failed"
+  grep -q '"release": *"parent"' "$W/p.json" || fail "the diagnostics do not name the release"
+  grep -q '"release_row"' "$W/p.json" || fail "the diagnostics give no release row"
+  expect_error "adapt-release" "$W/q.csv" -- adapt --bank "$W/bank.bin" --out "$W/q.csv" \
+    --adapt-release best
   head -c 100 "$W/bank.bin" > "$W/short.bin"
   expect_error "short.bin" "$W/s.csv" -- adapt --bank "$W/short.bin" --out "$W/s.csv"
   # The module is loaded at run time: without a usable one --adapt names the file it tried.

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <numbers>
@@ -73,6 +74,40 @@ TEST(PosteriorAdapter, UntrainedDecodingEqualsTheParentExactly) {
                 r.frames[t].world_from_obj_map.rotation);
     }
   }
+}
+
+// The release starts from the adapted MAP row (Algorithm 1 line 16) or, on request, from the
+// geometric parent's. A parent posterior whose MAP is another row than the decoded one tells
+// the two apart: untrained, the adapted decoding is the bank's own forward-backward.
+TEST(PosteriorAdapter, ReleaseStartsFromTheAdaptedMapOrTheGeometricParent) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  const std::vector<std::vector<double>> decoded = ForwardBackward(bank);
+  std::vector<std::vector<double>> parent = decoded;
+  for (std::vector<double>& q : parent) {
+    if (q.size() >= 2) std::rotate(q.begin(), q.begin() + 1, q.end());  // MAP moves one row
+  }
+  int frames_apart = 0;
+  for (const AdaptRelease release : {AdaptRelease::kAdaptedMap, AdaptRelease::kGeometricParent}) {
+    AdaptOptions options = TinyOptions(0);
+    options.release = release;
+    const AdaptationResult r = AdaptSequence({&bank, parent}, options);
+    ASSERT_EQ(r.frames.size(), bank.size());
+    for (size_t t = 0; t < bank.size(); ++t) {
+      const AdaptedFrame& f = r.frames[t];
+      if (bank[t].size() < 2) continue;
+      EXPECT_EQ(f.map_index, MapIndex(decoded[t])) << "frame " << t;
+      EXPECT_EQ(f.parent_index, MapIndex(parent[t])) << "frame " << t;
+      const int expected = release == AdaptRelease::kAdaptedMap ? f.map_index : f.parent_index;
+      EXPECT_EQ(f.release_index, expected) << "frame " << t;
+      EXPECT_EQ(f.world_from_obj_release.rotation, bank[t].world_from_obj[expected].rotation);
+      frames_apart += f.map_index != f.parent_index ? 1 : 0;
+      if (!f.parent_supported) {
+        const Sim3d released = FuseAdaptedPose(f, Sim3d::Identity(), options);
+        EXPECT_EQ(released.translation, bank[t].world_from_obj[expected].translation);
+      }
+    }
+  }
+  EXPECT_GT(frames_apart, 0);
 }
 
 TEST(PosteriorAdapter, LossDecreasesOnASyntheticBank) {

@@ -26,8 +26,9 @@ TEST(AdapterFusion, ReturnsTheParentWhenSupportIsInsufficient) {
   AdaptedFrame f;
   f.has_pose = true;
   f.parent_supported = true;
-  f.world_from_obj_parent.translation = Vec3(0.1, 0.0, 0.5);
-  f.world_from_obj_update = f.world_from_obj_parent;
+  f.world_from_obj_release.translation = Vec3(0.1, 0.0, 0.5);
+  f.world_from_obj_parent = testing::RandomSim3(rng);  // the geometric parent: not the release's
+  f.world_from_obj_update = f.world_from_obj_release;
   f.world_from_obj_update.rotation = RotationOfAngle(rng, 0.05);
   f.world_from_obj_update.translation += Vec3(0.01, 0, 0);
   f.fusion_confidence = 1.0;
@@ -35,7 +36,7 @@ TEST(AdapterFusion, ReturnsTheParentWhenSupportIsInsufficient) {
   AdaptOptions options;
   options.min_support_radius_rad = 0.03;  // eta_t below the lane minimum
   const Sim3d cam_from_world = testing::RandomSim3(rng);
-  const Sim3d parent = cam_from_world * f.world_from_obj_parent;
+  const Sim3d parent = cam_from_world * f.world_from_obj_release;
   auto same = [](const Sim3d& a, const Sim3d& b) {
     return a.rotation == b.rotation && a.translation == b.translation && a.scale == b.scale;
   };

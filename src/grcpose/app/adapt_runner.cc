@@ -34,6 +34,7 @@ nlohmann::json FrameDiagnostics(const AdaptedFrame& f) {
   return {{"has_pose", true},
           {"parent_row", f.parent_index},
           {"map_row", f.map_index},
+          {"release_row", f.release_index},
           {"posterior_mass", std::exp(f.log_q[f.map_index])},
           {"observability", f.observability},
           {"tau", f.tau},
@@ -48,6 +49,7 @@ nlohmann::json ResultDiagnostics(const AdaptationResult& r, const AdaptOptions& 
   for (const AdaptedFrame& f : r.frames) frames.push_back(FrameDiagnostics(f));
   return {{"protocol", ProtocolName(options.protocol)},
           {"decode", options.decode == AdaptDecode::kViterbi ? "viterbi" : "forward-backward"},
+          {"release", options.release == AdaptRelease::kAdaptedMap ? "map" : "parent"},
           {"trainings", r.trainings},
           {"steps_run", r.steps_run},
           {"steps_per_training", options.training.steps},
@@ -61,10 +63,12 @@ nlohmann::json ResultDiagnostics(const AdaptationResult& r, const AdaptOptions& 
           {"frames", frames}};
 }
 
-std::pair<Sim3d, double> Output(const Sim3d& cam_from_obj, double row_confidence,
-                                const AdaptedFrame& f) {
-  const double mass = std::exp(f.log_q[f.map_index]);
-  return {cam_from_obj, std::clamp(row_confidence * std::sqrt(mass), 0.0, 1.0)};
+// A released pose and its score: the row's confidence times the square root of the adapted
+// posterior's mass on that row.
+std::pair<Sim3d, double> Output(const Sim3d& cam_from_obj, const StoredTrack& track, size_t k,
+                                const AdaptedFrame& f, int row) {
+  const double mass = std::exp(f.log_q[row]);
+  return {cam_from_obj, std::clamp(track.row_confidence[k][row] * std::sqrt(mass), 0.0, 1.0)};
 }
 
 }  // namespace
@@ -104,11 +108,10 @@ AdaptedOutputs AdaptTrack(const StoredTrack& track, const AdaptOptions& options,
     const AdaptedFrame& f = r.frames[k];
     if (!track.has_pose[k] || !f.has_pose) continue;
     const Sim3d& cam_from_world = track.cam_from_world[k];
-    const double conf = track.row_confidence[k][f.map_index];
-    out.released[k] = Output(FuseAdaptedPose(f, cam_from_world, options), conf, f);
-    out.raw[k] = Output(cam_from_world * f.world_from_obj_update, conf, f);
-    out.parent[k] = Output(cam_from_world * f.world_from_obj_parent,
-                           track.row_confidence[k][f.parent_index], f);
+    out.released[k] =
+        Output(FuseAdaptedPose(f, cam_from_world, options), track, k, f, f.release_index);
+    out.raw[k] = Output(cam_from_world * f.world_from_obj_update, track, k, f, f.map_index);
+    out.parent[k] = Output(cam_from_world * f.world_from_obj_parent, track, k, f, f.parent_index);
     out.has_pose[k] = 1;
   }
   out.diagnostics = ResultDiagnostics(r, options);
@@ -218,6 +221,12 @@ void AddAdapterFlags(CLI::App& cmd, AdapterFlags& f) {
       ->capture_default_str();
   cmd.add_option("--adapt-folds", f.options.crossfit_folds, "Cross-fit: temporal chunks")
       ->capture_default_str();
+  cmd.add_option("--adapt-release", f.release,
+                 "The released pose starts from: map (the adapted posterior's MAP row, Algorithm "
+                 "1 line 16) | parent (the geometric parent's, eq. A10 read literally); then "
+                 "bounded fusion (and, with grcpose track, refinement)")
+      ->check(CLI::IsMember({"map", "parent"}))
+      ->capture_default_str();
   cmd.add_option("--adapt-min-support", f.options.min_support_radius_rad,
                  "Fusion: below this support radius eta_t (radians) the parent is kept")
       ->capture_default_str();
@@ -237,6 +246,7 @@ AdaptOptions ResolveAdapterFlags(const AdapterFlags& f, int threads) {
                : f.protocol == "crossfit" ? AdaptProtocol::kCrossFit
                                           : AdaptProtocol::kAllFrame;
   o.decode = f.decode == "viterbi" ? AdaptDecode::kViterbi : AdaptDecode::kForwardBackward;
+  o.release = f.release == "parent" ? AdaptRelease::kGeometricParent : AdaptRelease::kAdaptedMap;
   return o;
 }
 

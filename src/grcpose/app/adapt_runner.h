@@ -64,7 +64,7 @@ namespace grcpose::app {
 // resolved by ResolveAdapterFlags (after parsing), which also sets the thread count.
 struct AdapterFlags {
   AdaptOptions options;
-  std::string protocol = "all", decode = "fb";
+  std::string protocol = "all", decode = "fb", release = "map";
   int steps = -1;
   bool paper = false;
 };

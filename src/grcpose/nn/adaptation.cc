@@ -158,17 +158,19 @@ AdaptedFrame MakeFrame(const FrameSlice& s, const std::vector<double>& parent_lo
   f.world_from_obj_update = f.world_from_obj_map;
   f.world_from_obj_update.rotation = So3Exp(d.head<3>()) * f.world_from_obj_map.rotation;
   f.world_from_obj_update.translation += d.tail<3>();
+  f.release_index = options.release == AdaptRelease::kAdaptedMap ? f.map_index : f.parent_index;
+  f.world_from_obj_release = s.world_from_obj[f.release_index];
   const std::vector<double> pi = TargetPosterior(s, f.parent_index, options.target_temperature);
   std::vector<Mat3> rotations;
   double nearest = std::numeric_limits<double>::infinity();
   for (size_t h = 0; h < s.size(); ++h) {
     rotations.push_back(s.world_from_obj[h].rotation);
-    if (static_cast<int>(h) != f.parent_index || s.size() == 1) {
-      nearest = std::min(nearest, ParentDistance(s.world_from_obj[h], f.world_from_obj_parent,
+    if (static_cast<int>(h) != f.release_index || s.size() == 1) {
+      nearest = std::min(nearest, ParentDistance(s.world_from_obj[h], f.world_from_obj_release,
                                                  s.object_diameter_m));
     }
   }
-  f.support_radius_rad = SupportRadius(rotations, pi, f.world_from_obj_parent.rotation);
+  f.support_radius_rad = SupportRadius(rotations, pi, f.world_from_obj_release.rotation);
   f.parent_supported = nearest <= options.parent_support_distance;
   const double log_k = std::log(static_cast<double>(s.size()));
   const double entropy = std::log(std::max(1.0, EffectiveSupport(log_q)));
@@ -386,7 +388,7 @@ AdaptationResult AdaptSequence(const AdaptationInput& input, const AdaptOptions&
 
 Sim3d FuseAdaptedPose(const AdaptedFrame& frame, const Sim3d& cam_from_world,
                       const AdaptOptions& options) {
-  const Sim3d parent = cam_from_world * frame.world_from_obj_parent;
+  const Sim3d parent = cam_from_world * frame.world_from_obj_release;
   if (!frame.has_pose || !frame.parent_supported) return parent;
   FusionOptions fusion;
   fusion.confidence = frame.fusion_confidence;

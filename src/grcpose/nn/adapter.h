@@ -31,6 +31,15 @@ enum class AdaptProtocol {
   kCrossFit,      // each temporal chunk is decoded by an adapter whose loss withheld it
 };
 enum class AdaptDecode { kForwardBackward, kViterbi };
+// The pose the released output starts from: eq. A10's parent, which its fusion moves in rotation
+// only (and which the tracker's dense refinement then refines, with `grcpose track --adapt`).
+enum class AdaptRelease {
+  // G-bar_t, the geometric parent's MAP row (eq. A10 read literally): the adapted posterior can
+  // then move the output by no more than eta_t, a rotation near the parent.
+  kGeometricParent,
+  // G_{t,h*}, the adapted posterior's MAP row (Algorithm 1 line 16: G^par_t <- G_{t,h*}).
+  kAdaptedMap,
+};
 
 // Training settings. The defaults are the shipped CPU configuration (chosen by measurement,
 // docs/ARCHITECTURE.md §7); PaperAdapterTraining() is Appendix A's.
@@ -58,13 +67,14 @@ struct AdaptOptions {
   AdapterTraining training;
   AdaptProtocol protocol = AdaptProtocol::kAllFrame;
   AdaptDecode decode = AdaptDecode::kForwardBackward;
+  AdaptRelease release = AdaptRelease::kAdaptedMap;
   int causal_update_every = 20;      // prefix-causal: re-adapt after every N observed frames
   int crossfit_folds = 2;            // temporal cross-fit: contiguous chunks
   TemporalFilterOptions filter;      // the geometric parent's filter (its leak and jump are kept)
   double target_temperature = 0.01;  // pi* = softmax(-D / 0.01) (eq. A5)
-  // Bounded output fusion (eq. A10): below this support radius eta_t the parent is kept, and
-  // so it is when the parent is farther than parent_support_distance (D of eq. A5) from every
-  // retained candidate.
+  // Bounded output fusion (eq. A10): below this support radius eta_t the release's parent is
+  // kept, and so it is when that parent is farther than parent_support_distance (D of eq. A5)
+  // from every other retained candidate.
   double min_support_radius_rad = 0.0;
   double parent_support_distance = 0.1;
   std::string Validate() const;
@@ -86,9 +96,12 @@ struct AdaptedFrame {
   Sim3d world_from_obj_parent;                     // G-bar_t
   Sim3d world_from_obj_map;                        // G_{t,h*} (no update)
   Sim3d world_from_obj_update;                     // G^upd_{t,h*}: the bounded Lie update applied
-  double support_radius_rad = 0;                   // eta_t (pi*-weighted, eq. A10)
-  double fusion_confidence = 0;                    // iota_t
-  bool parent_supported = false;                   // parent within the retained support
+  // The release's parent (AdaptOptions::release): parent_index's or map_index's row.
+  int release_index = -1;
+  Sim3d world_from_obj_release;
+  double support_radius_rad = 0;  // eta_t around the release's parent (pi*-weighted, eq. A10)
+  double fusion_confidence = 0;   // iota_t
+  bool parent_supported = false;  // the release's parent within the retained support
 };
 
 struct AdaptationResult {
@@ -116,9 +129,10 @@ using AdaptedFrameSink = std::function<void(size_t t, const AdaptedFrame& frame)
 AdaptationResult AdaptPrefixCausal(const BankFrameReader& read_frame, const AdaptedFrameSink& emit,
                                    const AdaptOptions& options, const AdaptProgress& progress = {});
 
-// The released pose of eq. A10 in the camera frame: parent translation and scale, rotation fused
-// towards the update inside the support radius; the parent itself when the support is
-// insufficient (eta_t below the minimum, or the parent outside the retained support).
+// The released pose of eq. A10 in the camera frame: the release's parent's translation and scale
+// (world_from_obj_release), rotation fused towards the update inside the support radius; that
+// parent itself when the support is insufficient (eta_t below the minimum, or the parent outside
+// the retained support).
 Sim3d FuseAdaptedPose(const AdaptedFrame& frame, const Sim3d& cam_from_world,
                       const AdaptOptions& options);
 
