@@ -51,6 +51,19 @@ TEST(AdapterFusion, ReturnsTheParentWhenSupportIsInsufficient) {
   EXPECT_EQ(fused.translation, parent.translation);
 }
 
+TEST(AdapterTraining, WindowInRowsHoldsTheRowsPerStep) {
+  AdapterTraining t;
+  EXPECT_EQ(t.FramesPerStep(128), t.window_frames);  // window_rows = 0: frames as given
+  t.window_rows = 2048;
+  EXPECT_EQ(t.FramesPerStep(64), 32);
+  EXPECT_EQ(t.FramesPerStep(128), 16);
+  EXPECT_EQ(t.FramesPerStep(1024), 8);  // never below 8 frames
+  t.window_frames = 0;                  // the whole sequence stays the whole sequence
+  EXPECT_EQ(t.FramesPerStep(128), 0);
+  t.window_rows = -1;
+  EXPECT_FALSE(t.Validate().empty());
+}
+
 TEST(BankFile, RoundTripsAndRejectsDamage) {
   StoredTrack track;
   track.scene_id = 3;

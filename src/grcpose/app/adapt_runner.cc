@@ -54,6 +54,7 @@ nlohmann::json ResultDiagnostics(const AdaptationResult& r, const AdaptOptions& 
           {"steps_run", r.steps_run},
           {"steps_per_training", options.training.steps},
           {"window_frames", options.training.window_frames},
+          {"window_rows", options.training.window_rows},
           {"patience", options.training.patience},
           {"threads", options.training.threads},
           {"parameters", r.parameters},
@@ -211,6 +212,10 @@ void AddAdapterFlags(CLI::App& cmd, AdapterFlags& f) {
   cmd.add_option("--adapt-window", t.window_frames,
                  "Frames per training step (consecutive, seeded start; 0 = whole sequence)")
       ->capture_default_str();
+  cmd.add_option("--adapt-window-rows", t.window_rows,
+                 "Size the training window in candidate rows instead: this many / K frames (at "
+                 "least 8); 0 = --adapt-window frames")
+      ->capture_default_str();
   cmd.add_option("--adapt-patience", t.patience,
                  "Stop when the lowest loss has not fallen by 0.1% for this many steps (0 = never)")
       ->capture_default_str();
@@ -238,6 +243,7 @@ AdaptOptions ResolveAdapterFlags(const AdapterFlags& f, int threads) {
     const AdapterTraining paper = PaperAdapterTraining();
     o.training.steps = paper.steps;
     o.training.window_frames = paper.window_frames;
+    o.training.window_rows = paper.window_rows;
     o.training.patience = paper.patience;
   }
   if (f.steps >= 0) o.training.steps = f.steps;

@@ -262,6 +262,7 @@ std::string AdapterTraining::Validate() const {
   if (!(gradient_clip > 0) || !std::isfinite(gradient_clip)) return "gradient_clip must be > 0";
   if (!(dropout >= 0 && dropout < 1)) return "dropout must be in [0, 1)";
   if (window_frames < 0) return "window_frames must be >= 0";
+  if (window_rows < 0) return "window_rows must be >= 0";
   if (patience < 0) return "patience must be >= 0";
   if (!(plateau_tolerance >= 0 && plateau_tolerance < 1))
     return "plateau_tolerance must be in [0, 1)";
@@ -273,6 +274,7 @@ AdapterTraining PaperAdapterTraining() {
   AdapterTraining t;
   t.steps = 600;
   t.window_frames = 0;
+  t.window_rows = 0;
   t.patience = 0;
   return t;
 }

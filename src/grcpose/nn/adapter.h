@@ -6,6 +6,7 @@
 // the only translation unit that includes torch, built as a module that is loaded at run time
 // (adapter_backend.h), so nothing else in the build links or loads torch.
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -53,6 +54,15 @@ struct AdapterTraining {
   // Frames per step: 0 = the whole sequence (paper); otherwise a window of this many
   // consecutive frames, its start drawn from the seed (the CPU default).
   int window_frames = 32;
+  // When > 0, the window holds about this many candidate rows instead: window_rows / K frames
+  // (at least 8), K the bank's largest frame, so that a step costs about as much at K = 128 as
+  // at K = 64.
+  int window_rows = 0;
+  // Frames per step for a bank of at most max_k rows a frame (0 = the whole sequence).
+  int FramesPerStep(int max_k) const {
+    if (window_frames == 0 || window_rows <= 0 || max_k <= 0) return window_frames;
+    return std::max(8, window_rows / max_k);
+  }
   // Early stopping at a loss plateau: stop when the lowest loss has not fallen by
   // plateau_tolerance (relative) for `patience` steps; 0 = never (paper).
   int patience = 40;

@@ -449,7 +449,8 @@ TrainReport TorchAdapterBackend::Train(const AdapterProblem& problem, int steps,
   SetThreads(cfg.threads);
   torch::manual_seed(cfg.seed);  // dropout draws
   const ProblemTensors full = ToTensors(problem);
-  const bool windowed = cfg.window_frames > 0 && cfg.window_frames < full.t;
+  const int window = cfg.FramesPerStep(problem.max_k);
+  const bool windowed = window > 0 && window < full.t;
   torch::optim::AdamW optimizer(
       net_->parameters(),
       torch::optim::AdamWOptions(cfg.learning_rate).weight_decay(cfg.weight_decay));
@@ -466,9 +467,8 @@ TrainReport TorchAdapterBackend::Train(const AdapterProblem& problem, int steps,
   };
   for (int step = 0; step < num_steps; ++step) {
     if (windowed && step % kEvalEvery == 0) consider(EvalLoss(full, problem), step);
-    const int64_t begin =
-        windowed ? static_cast<int64_t>(rng.UniformInt(full.t - cfg.window_frames + 1)) : 0;
-    const ProblemTensors p = windowed ? Window(full, begin, cfg.window_frames) : full;
+    const int64_t begin = windowed ? static_cast<int64_t>(rng.UniformInt(full.t - window + 1)) : 0;
+    const ProblemTensors p = windowed ? Window(full, begin, window) : full;
     net_->train();
     const NetOutputs out = net_->forward(p.features, p.padding, p.time_code);
     const Tensor loss = SequenceLoss(p, out, problem).total;
