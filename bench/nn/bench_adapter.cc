@@ -64,10 +64,12 @@ BENCHMARK(BM_Train)
     ->Iterations(1)
     ->Unit(benchmark::kSecond);
 
-// Inference (network + transport recursion) per frame, eval mode.
+// Inference (network + transport recursion) per frame, eval mode. Arguments: frames, 1 = through
+// oneDNN (the default) or 0 = torch's modules on the BLAS, -, threads.
 void BM_Infer(benchmark::State& state) {
   const CandidateBank bank = testing::SyntheticBank(1, static_cast<int>(state.range(0)), kRows);
-  const AdaptOptions options = OptionsFor(state);
+  AdaptOptions options = OptionsFor(state);
+  options.training.onednn_inference = state.range(1) != 0;
   const AdapterProblem problem = MakeAdapterProblem(testing::Pointers(bank), {}, options);
   PosteriorAdapter adapter(options.training);
   for (auto _ : state) benchmark::DoNotOptimize(adapter.Infer(problem).log_q.size());
@@ -75,7 +77,11 @@ void BM_Infer(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations() * state.range(0)) / 1000.0,
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_Infer)->Args({100, 0, 0, 1})->Args({100, 0, 0, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Infer)
+    ->Args({100, 1, 0, 1})
+    ->Args({100, 1, 0, 2})
+    ->Args({100, 0, 0, 2})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace grcpose

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <numbers>
 
@@ -142,6 +143,37 @@ TEST(PosteriorAdapter, PoseUpdateNeverExceedsItsClip) {
     }
   }
   EXPECT_GT(largest, 0.0);  // the head did move
+}
+
+// Inference through oneDNN is the same network as torch's modules: equal to float rounding, on a
+// trained adapter (non-zero heads) and a bank with frames of different sizes (padded keys).
+TEST(PosteriorAdapter, OneDnnInferenceEqualsTheModules) {
+  const CandidateBank bank = SyntheticBank(TestSeed());
+  AdaptOptions options = TinyOptions(15);
+  options.training.learning_rate = 3e-3;
+  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
+  PosteriorAdapter adapter(options.training);
+  adapter.Train(problem);
+  const std::filesystem::path weights = testing::TempDir() / "onednn.pt";
+  adapter.Save(weights);
+  AdapterTraining modules = options.training;
+  modules.onednn_inference = false;
+  PosteriorAdapter reference(modules);
+  reference.Load(weights);
+  const AdapterOutputs fast = adapter.Infer(problem), slow = reference.Infer(problem);
+  ASSERT_EQ(fast.log_q.size(), slow.log_q.size());
+  double largest_delta = 0;
+  for (size_t t = 0; t < fast.log_q.size(); ++t) {
+    EXPECT_NEAR(fast.tau[t], slow.tau[t], 1e-5 * slow.tau[t]) << "frame " << t;
+    EXPECT_NEAR(fast.sigma_r[t], slow.sigma_r[t], 1e-5 * slow.sigma_r[t]) << "frame " << t;
+    for (size_t h = 0; h < fast.log_q[t].size(); ++h) {
+      EXPECT_NEAR(fast.log_q[t][h], slow.log_q[t][h], 1e-4) << "frame " << t << " row " << h;
+      EXPECT_NEAR(fast.emission_delta[t][h], slow.emission_delta[t][h], 1e-4);
+      EXPECT_LT((fast.pose_update[t][h] - slow.pose_update[t][h]).norm(), 1e-6);
+      largest_delta = std::max(largest_delta, std::abs(slow.emission_delta[t][h]));
+    }
+  }
+  EXPECT_GT(largest_delta, 1e-3);  // the heads were trained: the comparison is not of zeros
 }
 
 TEST(PosteriorAdapter, TrainingIsBitIdenticalForASeed) {

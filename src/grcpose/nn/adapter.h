@@ -68,6 +68,9 @@ struct AdapterTraining {
   int patience = 40;
   double plateau_tolerance = 1e-3;
   int threads = 1;  // torch intra-op threads (--threads)
+  // Inference through oneDNN (libtorch's mkldnn_linear) rather than torch's modules on the BLAS:
+  // the same network, values equal to float rounding, faster on CPUs newer than the BLAS.
+  bool onednn_inference = true;
   std::string Validate() const;
 };
 AdapterTraining PaperAdapterTraining();

@@ -32,7 +32,7 @@ class AdapterBackend {
 
 // Raised whenever AdapterBackend, AdapterProblem, AdapterOutputs, TrainReport or AdapterTraining
 // change: a module from another build is refused, not misread.
-inline constexpr int kAdapterBackendAbi = 1;
+inline constexpr int kAdapterBackendAbi = 2;
 
 // The module's two entry points (extern "C", looked up by these names).
 inline constexpr const char* kAdapterBackendAbiSymbol = "grcpose_adapter_backend_abi";

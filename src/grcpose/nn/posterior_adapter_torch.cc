@@ -1,5 +1,6 @@
 // The only translation unit that includes torch (docs/ARCHITECTURE.md, nn/): built as the shared
 // module libgrcpose_torch.so that nn/posterior_adapter.cc loads (adapter_backend.h).
+#include <ATen/ops/mkldnn_linear.h>
 #include <dlfcn.h>
 #include <torch/torch.h>
 
@@ -35,6 +36,47 @@ std::mutex& TorchMutex() {
   return mutex;
 }
 
+// Inference-only layers. x W^T + b through oneDNN's inner product (libtorch's mkldnn_linear)
+// instead of the BLAS: Debian's OpenBLAS 0.3.21 runs its Haswell kernels on AVX-512 CPUs it does
+// not know (Zen 4), and at these sizes oneDNN, which dispatches on the instruction set, took 0.59
+// of its time (6400 rows, the network's five shapes, conversions included). Values agree to float
+// rounding. Training keeps torch's modules (and their autograd); so does the loss it evaluates.
+Tensor InferenceLinear(const Tensor& x, const Tensor& weight, const Tensor& bias) {
+  if (!at::hasMKLDNN()) return torch::linear(x, weight, bias);
+  std::vector<int64_t> sizes = x.sizes().vec();
+  const Tensor rows = x.reshape({-1, sizes.back()}).contiguous();
+  const Tensor y = at::mkldnn_linear(rows.to_mkldnn(), weight, bias).to_dense();
+  sizes.back() = weight.size(0);
+  return y.view(sizes);
+}
+
+Tensor Apply(tnn::Linear& fc, const Tensor& x, bool inference) {
+  return inference ? InferenceLinear(x, fc->weight, fc->bias) : fc->forward(x);
+}
+
+// torch's multi-head self-attention (q scaled by 1 / sqrt(head width), padded keys ignored) with
+// InferenceLinear projections. h: [L, N, E]; key_padding: [N, L] bool or undefined.
+Tensor InferenceSelfAttention(tnn::MultiheadAttention& mha, const Tensor& h,
+                              const Tensor& key_padding) {
+  const int64_t length = h.size(0), batch = h.size(1), head_width = kWidth / kHeads;
+  const std::vector<Tensor> qkv =
+      InferenceLinear(h, mha->in_proj_weight, mha->in_proj_bias).chunk(3, -1);
+  auto heads = [&](const Tensor& t) {  // [L, N, E] -> [N * H, L, E / H]
+    return t.contiguous().view({length, batch * kHeads, head_width}).transpose(0, 1);
+  };
+  const Tensor q = heads(qkv[0]) * (1.0 / std::sqrt(static_cast<double>(head_width)));
+  Tensor scores = torch::bmm(q, heads(qkv[1]).transpose(1, 2));  // [N * H, L, L]
+  if (key_padding.defined()) {
+    scores = scores.view({batch, kHeads, length, length})
+                 .masked_fill(key_padding.view({batch, 1, 1, length}),
+                              -std::numeric_limits<float>::infinity())
+                 .view({batch * kHeads, length, length});
+  }
+  const Tensor mixed = torch::bmm(torch::softmax(scores, -1), heads(qkv[2]));
+  return InferenceLinear(mixed.transpose(0, 1).contiguous().view({length, batch, kWidth}),
+                         mha->out_proj->weight, mha->out_proj->bias);
+}
+
 // Pre-norm Transformer encoder block: x + Drop(MHA(LN x)), then x + Drop(FF(LN x)).
 struct PreNormBlockImpl : tnn::Module {
   PreNormBlockImpl(double dropout)
@@ -51,9 +93,14 @@ struct PreNormBlockImpl : tnn::Module {
     register_module("fc2", fc2);
     register_module("drop", drop);
   }
-  // x: [L, N, 128]; key_padding: [N, L] bool (true = ignore) or undefined.
-  Tensor forward(Tensor x, const Tensor& key_padding) {
+  // x: [L, N, 128]; key_padding: [N, L] bool (true = ignore) or undefined. `inference`: eval
+  // mode through the inference-only layers (dropout is the identity then).
+  Tensor forward(Tensor x, const Tensor& key_padding, bool inference = false) {
     const Tensor h = norm1(x);
+    if (inference) {
+      x = x + InferenceSelfAttention(attention, h, key_padding);
+      return x + Apply(fc2, torch::gelu(Apply(fc1, norm2(x), true)), true);
+    }
     const Tensor a = std::get<0>(attention(h, h, h, key_padding, /*need_weights=*/false));
     x = x + drop(a);
     return x + drop(fc2(drop(torch::gelu(fc1(norm2(x))))));
@@ -84,10 +131,10 @@ struct HeadImpl : tnn::Module {
       final_layer->bias.zero_();
     }
   }
-  Tensor forward(const Tensor& x) {
-    Tensor h = torch::gelu(fc1(norm(x)));
-    if (with_middle_) h = torch::gelu(middle(h));
-    return final_layer(h);
+  Tensor forward(const Tensor& x, bool inference = false) {
+    Tensor h = torch::gelu(Apply(fc1, norm(x), inference));
+    if (with_middle_) h = torch::gelu(Apply(middle, h, inference));
+    return Apply(final_layer, h, inference);
   }
   tnn::LayerNorm norm;
   tnn::Linear fc1, middle, final_layer;
@@ -130,22 +177,26 @@ struct AdapterNetImpl : tnn::Module {
     register_module("reliability_head", reliability_head);
   }
 
-  // features [T, K, 27]; padding [T, K] bool (true = padded row); time_code [T].
-  NetOutputs forward(const Tensor& features, const Tensor& padding, const Tensor& time_code) {
+  // features [T, K, 27]; padding [T, K] bool (true = padded row); time_code [T]. `fast`: eval
+  // mode through the inference-only layers (Infer).
+  NetOutputs forward(const Tensor& features, const Tensor& padding, const Tensor& time_code,
+                     bool fast = false) {
     // Frames without rows attend over their (zero) padding instead of nothing (no NaN).
     const Tensor nonempty = (~padding).any(1, /*keepdim=*/true);
     const Tensor key_padding = padding & nonempty;
-    Tensor z = input_fc2(torch::gelu(input_fc1(input_norm(features))));  // [T, K, 128]
-    Tensor x = z.transpose(0, 1);                                        // [K, T, 128]
-    for (auto& block : candidate_blocks) x = block->forward(x, key_padding);
+    Tensor z = Apply(input_fc2, torch::gelu(Apply(input_fc1, input_norm(features), fast)), fast);
+    Tensor x = z.transpose(0, 1);  // [T, K, 128] -> [K, T, 128]
+    for (auto& block : candidate_blocks) x = block->forward(x, key_padding, fast);
     z = x.transpose(0, 1);
-    const Tensor pool_logits = pool_head(z).squeeze(-1).masked_fill(key_padding, -1e9);
+    const Tensor pool_logits =
+        pool_head->forward(z, fast).squeeze(-1).masked_fill(key_padding, -1e9);
     const Tensor pooled = (torch::softmax(pool_logits, 1).unsqueeze(-1) * z).sum(1);  // [T, 128]
-    Tensor s = (pooled + time_projection(TimeEncoding(time_code))).unsqueeze(1);      // [T, 1, 128]
-    for (auto& block : temporal_blocks) s = block->forward(s, Tensor());
-    const Tensor context = s.squeeze(1);  // [T, 128]
+    Tensor s = (pooled + Apply(time_projection, TimeEncoding(time_code), fast)).unsqueeze(1);
+    for (auto& block : temporal_blocks) s = block->forward(s, Tensor(), fast);  // [T, 1, 128]
+    const Tensor context = s.squeeze(1);                                        // [T, 128]
     const Tensor u = z + context.unsqueeze(1);
-    return {emission_head(u).squeeze(-1), pose_head(u), reliability_head(context)};
+    return {emission_head->forward(u, fast).squeeze(-1), pose_head->forward(u, fast),
+            reliability_head->forward(context, fast)};
   }
 
   static Tensor TimeEncoding(const Tensor& tau) {
@@ -495,7 +546,8 @@ AdapterOutputs TorchAdapterBackend::Infer(const AdapterProblem& problem) const {
   torch::NoGradGuard no_grad;
   net_->eval();
   const ProblemTensors p = ToTensors(problem);
-  const NetOutputs net = net_->forward(p.features, p.padding, p.time_code);
+  const NetOutputs net =
+      net_->forward(p.features, p.padding, p.time_code, training_.onednn_inference);
   const Reliability rel = ReliabilityOf(net, p, problem.tau_floor, problem.sigma_r_floor);
   AdapterOutputs out;
   out.emission_delta = RowsOf(net.emission, problem);
