@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <utility>
 
 #include "grcpose/core/error.h"
 #include "grcpose/solvers/pnp.h"
@@ -140,13 +141,15 @@ HuberPnpReport RefinePnpHuber(std::span<const Vec3> points_in_obj, std::span<con
     if (!step.allFinite()) break;
     const Mat3 rotation_new = So3Exp(step.head<3>()) * rotation;
     const Vec3 translation_new = translation + step.tail<3>();
-    const double cost_new = Evaluate(problem, rotation_new, translation_new, false).cost;
-    if (cost_new < current.cost) {
-      const double decrease = current.cost - cost_new;
+    // The trial point is linearised at once: most steps are accepted, and its cost is the same
+    // sum with or without the normal equations.
+    Linearization trial = Evaluate(problem, rotation_new, translation_new, true);
+    if (trial.cost < current.cost) {
+      const double decrease = current.cost - trial.cost;
       const double previous = current.cost;
       rotation = rotation_new;
       translation = translation_new;
-      current = Evaluate(problem, rotation, translation, true);
+      current = std::move(trial);
       lambda = std::max(lambda * 0.1, kMinLambda);
       if (step.norm() < kStepTolerance || decrease <= 1e-12 * previous) break;
     } else {
