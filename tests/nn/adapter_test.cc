@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <numbers>
 
 #include "grcpose/core/error.h"
@@ -32,6 +33,30 @@ AdaptOptions TinyOptions(int steps) {
   o.training.threads = 1;
   return o;
 }
+
+// AdaptSequence with an untrained adapter (0 steps), `set` changing one option; one frame out
+// per bank frame.
+AdaptationResult AdaptUntrained(const CandidateBank& bank,
+                                const std::vector<std::vector<double>>& parent,
+                                const std::function<void(AdaptOptions&)>& set) {
+  AdaptOptions options = TinyOptions(0);
+  set(options);
+  AdaptationResult r = AdaptSequence({&bank, parent}, options);
+  EXPECT_EQ(r.frames.size(), bank.size());
+  return r;
+}
+
+// A synthetic bank laid out for training `steps` steps at `learning_rate`.
+struct SyntheticProblem {
+  SyntheticProblem(int steps, double learning_rate) : bank(SyntheticBank(TestSeed())) {
+    options = TinyOptions(steps);
+    options.training.learning_rate = learning_rate;
+    problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
+  }
+  CandidateBank bank;
+  AdaptOptions options;
+  AdapterProblem problem;
+};
 
 TEST(PosteriorAdapter, HasAboutThePapersParameterCount) {
   PosteriorAdapter adapter(AdapterTraining{});
@@ -62,11 +87,9 @@ TEST(PosteriorAdapter, UntrainedDecodingEqualsTheParentExactly) {
   const std::vector<std::vector<double>> parent = ForwardBackward(bank);
   const std::vector<int> parent_path = Viterbi(bank);
   for (const AdaptDecode decode : {AdaptDecode::kForwardBackward, AdaptDecode::kViterbi}) {
-    AdaptOptions options = TinyOptions(0);
-    options.decode = decode;
-    const AdaptationResult r = AdaptSequence({&bank, parent}, options);
-    ASSERT_EQ(r.frames.size(), bank.size());
-    for (size_t t = 0; t < bank.size(); ++t) {
+    const AdaptationResult r =
+        AdaptUntrained(bank, parent, [&](AdaptOptions& o) { o.decode = decode; });
+    for (size_t t = 0; t < r.frames.size(); ++t) {
       EXPECT_EQ(r.frames[t].log_q, parent[t]) << "frame " << t;  // bit for bit
       if (bank[t].size() == 0) continue;
       const int expected = decode == AdaptDecode::kViterbi ? parent_path[t] : MapIndex(parent[t]);
@@ -91,9 +114,9 @@ TEST(PosteriorAdapter, ReleaseStartsFromTheAdaptedMapOrTheGeometricParent) {
   for (const AdaptRelease release : {AdaptRelease::kAdaptedMap, AdaptRelease::kGeometricParent}) {
     AdaptOptions options = TinyOptions(0);
     options.release = release;
-    const AdaptationResult r = AdaptSequence({&bank, parent}, options);
-    ASSERT_EQ(r.frames.size(), bank.size());
-    for (size_t t = 0; t < bank.size(); ++t) {
+    const AdaptationResult r =
+        AdaptUntrained(bank, parent, [&](AdaptOptions& o) { o.release = release; });
+    for (size_t t = 0; t < r.frames.size(); ++t) {
       const AdaptedFrame& f = r.frames[t];
       if (bank[t].size() < 2) continue;
       EXPECT_EQ(f.map_index, MapIndex(decoded[t])) << "frame " << t;
@@ -112,11 +135,9 @@ TEST(PosteriorAdapter, ReleaseStartsFromTheAdaptedMapOrTheGeometricParent) {
 }
 
 TEST(PosteriorAdapter, LossDecreasesOnASyntheticBank) {
-  const CandidateBank bank = SyntheticBank(TestSeed());
-  AdaptOptions options = TinyOptions(40);
-  options.training.learning_rate = 1e-3;
-  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
-  PosteriorAdapter adapter(options.training);
+  const SyntheticProblem synthetic(40, 1e-3);
+  const AdapterProblem& problem = synthetic.problem;
+  PosteriorAdapter adapter(synthetic.options.training);
   const double before = adapter.Loss(problem);
   const TrainReport report = adapter.Train(problem);
   ASSERT_EQ(report.loss_curve.size(), 40u);
@@ -127,13 +148,10 @@ TEST(PosteriorAdapter, LossDecreasesOnASyntheticBank) {
 }
 
 TEST(PosteriorAdapter, PoseUpdateNeverExceedsItsClip) {
-  const CandidateBank bank = SyntheticBank(TestSeed());
-  AdaptOptions options = TinyOptions(25);
-  options.training.learning_rate = 3e-2;  // large steps drive the head far beyond the clip
-  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
-  PosteriorAdapter adapter(options.training);
-  adapter.Train(problem);
-  const AdapterOutputs out = adapter.Infer(problem);
+  const SyntheticProblem synthetic(25, 3e-2);  // large steps drive the head far beyond the clip
+  PosteriorAdapter adapter(synthetic.options.training);
+  adapter.Train(synthetic.problem);
+  const AdapterOutputs out = adapter.Infer(synthetic.problem);
   double largest = 0;
   for (const auto& frame : out.pose_update) {
     for (const Vec6& d : frame) {
@@ -148,15 +166,13 @@ TEST(PosteriorAdapter, PoseUpdateNeverExceedsItsClip) {
 // Inference through oneDNN is the same network as torch's modules: equal to float rounding, on a
 // trained adapter (non-zero heads) and a bank with frames of different sizes (padded keys).
 TEST(PosteriorAdapter, OneDnnInferenceEqualsTheModules) {
-  const CandidateBank bank = SyntheticBank(TestSeed());
-  AdaptOptions options = TinyOptions(15);
-  options.training.learning_rate = 3e-3;
-  const AdapterProblem problem = MakeAdapterProblem(Pointers(bank), ForwardBackward(bank), options);
-  PosteriorAdapter adapter(options.training);
+  const SyntheticProblem synthetic(15, 3e-3);
+  const AdapterProblem& problem = synthetic.problem;
+  PosteriorAdapter adapter(synthetic.options.training);
   adapter.Train(problem);
   const std::filesystem::path weights = testing::TempDir() / "onednn.pt";
   adapter.Save(weights);
-  AdapterTraining modules = options.training;
+  AdapterTraining modules = synthetic.options.training;
   modules.onednn_inference = false;
   PosteriorAdapter reference(modules);
   reference.Load(weights);
