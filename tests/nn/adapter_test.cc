@@ -112,8 +112,6 @@ TEST(PosteriorAdapter, ReleaseStartsFromTheAdaptedMapOrTheGeometricParent) {
   }
   int frames_apart = 0;
   for (const AdaptRelease release : {AdaptRelease::kAdaptedMap, AdaptRelease::kGeometricParent}) {
-    AdaptOptions options = TinyOptions(0);
-    options.release = release;
     const AdaptationResult r =
         AdaptUntrained(bank, parent, [&](AdaptOptions& o) { o.release = release; });
     for (size_t t = 0; t < r.frames.size(); ++t) {
@@ -126,7 +124,7 @@ TEST(PosteriorAdapter, ReleaseStartsFromTheAdaptedMapOrTheGeometricParent) {
       EXPECT_EQ(f.world_from_obj_release.rotation, bank[t].world_from_obj[expected].rotation);
       frames_apart += f.map_index != f.parent_index ? 1 : 0;
       if (!f.parent_supported) {
-        const Sim3d released = FuseAdaptedPose(f, Sim3d::Identity(), options);
+        const Sim3d released = FuseAdaptedPose(f, Sim3d::Identity(), TinyOptions(0));
         EXPECT_EQ(released.translation, bank[t].world_from_obj[expected].translation);
       }
     }

@@ -177,26 +177,27 @@ struct AdapterNetImpl : tnn::Module {
     register_module("reliability_head", reliability_head);
   }
 
-  // features [T, K, 27]; padding [T, K] bool (true = padded row); time_code [T]. `fast`: eval
-  // mode through the inference-only layers (Infer).
+  // features [T, K, 27]; padding [T, K] bool (true = padded row); time_code [T]. `inference`:
+  // eval mode through the inference-only layers (Infer).
   NetOutputs forward(const Tensor& features, const Tensor& padding, const Tensor& time_code,
-                     bool fast = false) {
+                     bool inference = false) {
     // Frames without rows attend over their (zero) padding instead of nothing (no NaN).
     const Tensor nonempty = (~padding).any(1, /*keepdim=*/true);
     const Tensor key_padding = padding & nonempty;
-    Tensor z = Apply(input_fc2, torch::gelu(Apply(input_fc1, input_norm(features), fast)), fast);
+    Tensor z =
+        Apply(input_fc2, torch::gelu(Apply(input_fc1, input_norm(features), inference)), inference);
     Tensor x = z.transpose(0, 1);  // [T, K, 128] -> [K, T, 128]
-    for (auto& block : candidate_blocks) x = block->forward(x, key_padding, fast);
+    for (auto& block : candidate_blocks) x = block->forward(x, key_padding, inference);
     z = x.transpose(0, 1);
     const Tensor pool_logits =
-        pool_head->forward(z, fast).squeeze(-1).masked_fill(key_padding, -1e9);
+        pool_head->forward(z, inference).squeeze(-1).masked_fill(key_padding, -1e9);
     const Tensor pooled = (torch::softmax(pool_logits, 1).unsqueeze(-1) * z).sum(1);  // [T, 128]
-    Tensor s = (pooled + Apply(time_projection, TimeEncoding(time_code), fast)).unsqueeze(1);
-    for (auto& block : temporal_blocks) s = block->forward(s, Tensor(), fast);  // [T, 1, 128]
-    const Tensor context = s.squeeze(1);                                        // [T, 128]
+    Tensor s = (pooled + Apply(time_projection, TimeEncoding(time_code), inference)).unsqueeze(1);
+    for (auto& block : temporal_blocks) s = block->forward(s, Tensor(), inference);  // [T, 1, 128]
+    const Tensor context = s.squeeze(1);                                             // [T, 128]
     const Tensor u = z + context.unsqueeze(1);
-    return {emission_head->forward(u, fast).squeeze(-1), pose_head->forward(u, fast),
-            reliability_head->forward(context, fast)};
+    return {emission_head->forward(u, inference).squeeze(-1), pose_head->forward(u, inference),
+            reliability_head->forward(context, inference)};
   }
 
   static Tensor TimeEncoding(const Tensor& tau) {
