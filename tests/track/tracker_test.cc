@@ -696,10 +696,11 @@ TEST_P(TrackerTest, ZeroRefineIterationsReproduceTheUnrefinedTracker) {
 
 // Every parallel stage of Step() (refinement of H_prop and of the leading rows, the frame
 // estimate, the memory update) writes only its own slots: the poses, confidences and bank do
-// not depend on the number of threads. Frame 3 has no mask (a predicted one).
+// not depend on the number of threads, nor on SetNumThreads between frames (the track runner
+// hands a track the threads of finished tracks). Frame 3 has no mask (a predicted one).
 TEST_P(TrackerTest, ResultsDoNotDependOnTheThreadCount) {
   const PinholeCamera camera = testing::TestCamera();
-  auto run = [&](int threads) {
+  auto run = [&](int threads, bool switch_threads = false) {
     TrackerOptions options;
     options.frame.top_k = 16;
     options.frame.num_threads = threads;
@@ -711,9 +712,11 @@ TEST_P(TrackerTest, ResultsDoNotDependOnTheThreadCount) {
     for (int t = 0; t < 5; ++t) {
       FrameInput frame = testing::RenderTestFrame(mesh_, PoseAt(t), camera, t, GetParam());
       if (t == 3) frame.mask.release();
+      if (switch_threads) tracker.SetNumThreads(t % 2 == 0 ? 1 : 2);
       const StepResult s = tracker.Step(frame);
       out.emplace_back(s.cam_from_obj, s.confidence);
     }
+    if (switch_threads) tracker.SetNumThreads(3);
     const SequenceResult seq = tracker.Finish();
     for (size_t t = 0; t < seq.smoothed.size(); ++t) {
       out.emplace_back(seq.smoothed[t], seq.smoothed_confidence[t]);
@@ -721,11 +724,14 @@ TEST_P(TrackerTest, ResultsDoNotDependOnTheThreadCount) {
     }
     return out;
   };
-  const auto one = run(1), three = run(3);
+  const auto one = run(1), three = run(3), switched = run(1, true);
   ASSERT_EQ(one.size(), three.size());
+  ASSERT_EQ(one.size(), switched.size());
   for (size_t i = 0; i < one.size(); ++i) {
     EXPECT_EQ(one[i].first.ToMatrix(), three[i].first.ToMatrix()) << i;  // bit-identical
     EXPECT_EQ(one[i].second, three[i].second) << i;
+    EXPECT_EQ(one[i].first.ToMatrix(), switched[i].first.ToMatrix()) << i;
+    EXPECT_EQ(one[i].second, switched[i].second) << i;
   }
 }
 

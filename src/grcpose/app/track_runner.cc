@@ -780,7 +780,8 @@ void CollectRows(const TrackJobOptions& options, const TrackSource& src, const O
 TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
                         const std::function<void()>& on_frame,
                         const std::function<void(const BadFrame&)>& on_bad_frame,
-                        const std::optional<fs::path>& masks_staging) {
+                        const std::optional<fs::path>& masks_staging,
+                        const std::function<int()>& frame_threads) {
   const std::shared_ptr<const ObjectModel> model = LoadObjectModel(options, src);
   const TrackerOptions tracker_options =
       DeriveTrackerOptions(*model, options.depth, options.tracker);
@@ -797,6 +798,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
       tracker_options.refine.map && tracker_options.refine.Enabled();
   TrackedFrames frames(src.im_ids.size(), refine_offline);
   for (size_t k = 0; k < src.im_ids.size(); ++k) {
+    tracker.SetNumThreads(frame_threads());
+    framewise.SetNumThreads(frame_threads());
     std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
     if (!read) {
       frames.skipped[k] = 1;
@@ -816,6 +819,7 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   // Offline decodings over the stored bank; with all_modes every mode's rows are kept.
   OfflineDecoding decoded;
   if (run_offline) {
+    tracker.SetNumThreads(frame_threads());
     decoded = DecodeOffline(src, tracker, frames);
     if (options.adapt || options.bank_out)
       AdaptOffline(options, src, *model, tracker_options, on_frame, frames, decoded, out);
@@ -992,10 +996,16 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   if (options.model_cache_dir) fs::create_directories(*options.model_cache_dir);
 
   // Threads go to whole tracks first; what is left works inside each frame (over candidates).
+  // Once fewer tracks are left than threads, the running tracks share the idle threads (the
+  // results do not depend on a frame's thread count).
   const int track_threads =
       std::max(1, std::min<int>(options.threads, static_cast<int>(sources.size())));
   TrackJobOptions job = options;
   job.tracker.frame.num_threads = std::max(1, options.threads / track_threads);
+  std::atomic<int> unfinished{static_cast<int>(sources.size())};
+  const std::function<int()> frame_threads = [&] {
+    return std::max(1, options.threads / std::max(1, unfinished.load()));
+  };
   job.adapt_options.training.threads = options.threads;  // adaptations run one at a time
 
   std::vector<TrackOutput> outputs(sources.size());
@@ -1003,10 +1013,12 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& options) {
   std::vector<std::exception_ptr> errors(sources.size());
   ParallelFor(static_cast<int>(sources.size()), track_threads, [&](int i) {
     try {
-      outputs[i] = RunOneTrack(job, sources[i], on_frame, on_bad_frame, masks_staging);
+      outputs[i] =
+          RunOneTrack(job, sources[i], on_frame, on_bad_frame, masks_staging, frame_threads);
     } catch (...) {
       errors[i] = std::current_exception();
     }
+    --unfinished;
   });
   for (const auto& e : errors) {
     if (!e) continue;

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <optional>
 #include <string>
 #include <vector>
@@ -143,6 +144,8 @@ class FrameEstimator {
 
   // Object points that own a surface-memory slot (slot_of_point[i] >= 0) emit memory tokens.
   void SetMemorySlots(std::vector<int> slot_of_point) { slot_of_point_ = std::move(slot_of_point); }
+  // Threads for the next frames (options.num_threads); estimates do not depend on it.
+  void SetNumThreads(int num_threads) { options_.num_threads = std::max(1, num_threads); }
 
   const OnboardedObject& object() const { return object_; }
   const FrameEstimatorOptions& options() const { return options_; }

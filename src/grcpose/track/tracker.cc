@@ -172,6 +172,11 @@ void Tracker::ResetPosterior() {
   pool_state_ = PoolScheduleState{};
 }
 
+void Tracker::SetNumThreads(int num_threads) {
+  options_.frame.num_threads = std::max(1, num_threads);
+  estimator_.SetNumThreads(options_.frame.num_threads);
+}
+
 void Tracker::Reset() {
   ResetPosterior();
   previous_ = Previous{};

@@ -213,6 +213,9 @@ class Tracker {
   SequenceResult Finish() const;
   // Explicit reset: forget the posterior, memory and previous frame (e.g. a cut in the video).
   void Reset();
+  // Threads for the next frames and decodings (options.frame.num_threads). Results do not
+  // depend on it, so a runner may hand a track the cores of tracks that have finished.
+  void SetNumThreads(int num_threads);
   // RefinePose of `start` against `frame` with this tracker's refinement options and mesh (the
   // lane's rules: frame.mask only when `mask_usable`, depth only when measured, free scale only
   // for a generated mesh with measured depth), no l_temp. Used by Step() and, since Finish()
