@@ -9,6 +9,7 @@
 #include <numbers>
 #include <vector>
 
+#include "grcpose/mesh/simplify.h"
 #include "grcpose/render/rasterizer.h"
 #include "render/render_test_meshes.h"
 
@@ -80,9 +81,7 @@ void BM_RenderDepthMaskSphere15k(benchmark::State& state) {
 void BM_RenderDepthMaskBlob15k(benchmark::State& state) {
   RenderFull(state, Blob15k(), kRenderDepthMask);
 }
-void BM_RenderAllBlob15k(benchmark::State& state) {
-  RenderFull(state, Blob15k(), kRenderAll);
-}
+void BM_RenderAllBlob15k(benchmark::State& state) { RenderFull(state, Blob15k(), kRenderAll); }
 void BM_RenderDepthMaskSphere15kClosed(benchmark::State& state) {
   RenderFull(state, Sphere15k(), kRenderDepthMask, true);
 }
@@ -104,8 +103,8 @@ void RenderRois(benchmark::State& state, const Mesh& mesh, bool closed) {
   for (int k = 0; k < 64; ++k) {
     Sim3d pose = ObjectPose();
     pose.rotation = So3Exp(Vec3(rng.Normal(), rng.Normal(), rng.Normal()) * 0.1) * pose.rotation;
-    pose.translation += Vec3(rng.Uniform(-0.01, 0.01), rng.Uniform(-0.01, 0.01),
-                             rng.Uniform(-0.01, 0.01));
+    pose.translation +=
+        Vec3(rng.Uniform(-0.01, 0.01), rng.Uniform(-0.01, 0.01), rng.Uniform(-0.01, 0.01));
     poses.push_back(pose);
   }
   const double half = 1.35 * camera.fx * kRadius / std::sqrt(1 - kRadius * kRadius);
@@ -124,12 +123,22 @@ void RenderRois(benchmark::State& state, const Mesh& mesh, bool closed) {
   state.counters["covered_frac"] = covered / (64.0 * 128 * 128);
 }
 
-void BM_RenderRoi64x128Sphere15k(benchmark::State& state) {
-  RenderRois(state, Sphere15k(), true);
-}
+void BM_RenderRoi64x128Sphere15k(benchmark::State& state) { RenderRois(state, Sphere15k(), true); }
 void BM_RenderRoi64x128Blob15k(benchmark::State& state) { RenderRois(state, Blob15k(), true); }
 void BM_RenderRoi64x128Blob15kAllFaces(benchmark::State& state) {
   RenderRois(state, Blob15k(), false);
+}
+// The emission's mesh (FrameEstimatorOptions::max_emission_faces): the blob edge-collapsed to 3k.
+void BM_RenderRoi64x128Blob3kDecimated(benchmark::State& state) {
+  static const Mesh decimated = DecimateByEdgeCollapse(Blob15k(), 3000);
+  RenderRois(state, decimated, true);
+}
+
+// What the emission mesh costs at start-up (once per track).
+void BM_DecimateBlob15kTo3k(benchmark::State& state) {
+  size_t faces = 0;
+  for (auto _ : state) faces = DecimateByEdgeCollapse(Blob15k(), 3000).faces.size();
+  state.counters["faces"] = static_cast<double>(faces);
 }
 
 BENCHMARK(BM_RenderDepthMaskSphere15k)->Unit(benchmark::kMillisecond);
@@ -139,7 +148,8 @@ BENCHMARK(BM_RenderDepthMaskSphere15kClosed)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Sphere15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Blob15k)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderRoi64x128Blob15kAllFaces)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderRoi64x128Blob3kDecimated)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DecimateBlob15kTo3k)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace grcpose
-

@@ -68,6 +68,38 @@ TEST(RefinePose, CleanRgbdConvergesFromFiveDegreesAndOneCentimetre) {
   }
 }
 
+// The frame estimator prepares the mask's SDF and the chromaticity once for all the modes it
+// refines. With the object well inside every start's region the SDF is the same there, so each
+// refinement is the one it would be on its own; a prepared frame that does not cover a start's
+// region is not used.
+TEST(RefinePose, APreparedFrameForSeveralStartsGivesTheSameRefinements) {
+  Rng rng(TestSeed());
+  const Scene scene = CleanScene();
+  const RefineInput input = scene.Input();
+  std::vector<Sim3d> starts;
+  for (int k = 0; k < 4; ++k)
+    starts.push_back(testing::PerturbPose(rng, scene.truth, 4 * kDeg, 0.008));
+  const PreparedRefineFrame prepared = PrepareRefineFrame(input, starts);
+  ASSERT_NE(prepared.data, nullptr);
+  for (const Sim3d& start : starts) {
+    const RefineResult own = RefinePose(input, start, {});
+    const RefineResult shared = RefinePose(input, start, {}, prepared);
+    EXPECT_TRUE(shared.accepted) << shared.message;
+    EXPECT_EQ(shared.cam_from_obj.ToMatrix(), own.cam_from_obj.ToMatrix());
+    EXPECT_EQ(shared.loss_after, own.loss_after);
+  }
+  Sim3d far = scene.truth;
+  far.translation.x() += 0.15;  // its region lies mostly outside the prepared one
+  const PreparedRefineFrame elsewhere = PrepareRefineFrame(input, {far});
+  EXPECT_EQ(RefinePose(input, starts[0], {}, elsewhere).cam_from_obj.ToMatrix(),
+            RefinePose(input, starts[0], {}).cam_from_obj.ToMatrix());
+  // Nothing to measure: no prepared frame.
+  RefineInput empty = input;
+  empty.mask.release();
+  empty.depth.release();
+  EXPECT_EQ(PrepareRefineFrame(empty, starts).data, nullptr);
+}
+
 // Mask boundary eroded on one side and dilated on the other, random blobs added and removed;
 // depth zeroed in patches covering about 20% of the object plus 1 mm noise.
 Scene NoisyScene(Rng& rng) {

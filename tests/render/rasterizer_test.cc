@@ -9,6 +9,8 @@
 #include <thread>
 
 #include "grcpose/core/error.h"
+#include "grcpose/core/rng.h"
+#include "grcpose/geometry/so3.h"
 #include "render/render_test_meshes.h"
 #include "testing/testing.h"
 
@@ -150,8 +152,8 @@ TEST(Render, SphereSilhouetteAreaMatchesTheProjectedEllipse) {
   const PinholeCamera cam = Camera();
   const Mesh sphere = MakeUvSphere(0.2, 128, 96);
   for (const Vec3& centre : {Vec3(0, 0, 1.0), Vec3(0.35, -0.2, 1.2), Vec3(-0.3, 0.2, 1.1)}) {
-    const RenderBuffers b = RenderMesh(sphere, Translation(centre.x(), centre.y(), centre.z()),
-                                       cam, kRenderMask);
+    const RenderBuffers b =
+        RenderMesh(sphere, Translation(centre.x(), centre.y(), centre.z()), cam, kRenderMask);
     const double expected = SphereSilhouetteArea(cam, centre, 0.2);
     EXPECT_NEAR(CountNonZero(b.mask) / expected, 1.0, 0.01) << centre.transpose();
   }
@@ -185,8 +187,8 @@ TEST(Render, CubeSeenFromACornerShowsExactlyThreeFaces) {
   for (int side : {1, 3, 5}) EXPECT_EQ(side_pixels[side], 0) << side;
   for (int side : {0, 2, 4}) {
     EXPECT_GT(side_pixels[side], 3000) << side;
-    EXPECT_NEAR(3.0 * side_pixels[side] / (side_pixels[0] + side_pixels[2] + side_pixels[4]),
-                1.0, 0.05);
+    EXPECT_NEAR(3.0 * side_pixels[side] / (side_pixels[0] + side_pixels[2] + side_pixels[4]), 1.0,
+                0.05);
   }
   EXPECT_LT(max_normal_err, 1e-5);
 
@@ -350,8 +352,8 @@ TEST(RenderRoi, ScaledCropSamplesTheSurfaceAtTheRoiPixelCentres) {
   const Mesh sphere = MakeUvSphere(radius, 128, 96);
   // A 2x magnified ROI around the sphere: crop 100 x 80 rendered at 200 x 160.
   const PinholeCamera roi_cam = cam.CroppedAndScaled(300, 220, 100, 80, 200, 160);
-  const RenderBuffers roi = RenderRoi(sphere, Translation(centre.x(), centre.y(), centre.z()),
-                                      cam, 300, 220, 100, 80, 200, 160, kRenderDepthMask);
+  const RenderBuffers roi = RenderRoi(sphere, Translation(centre.x(), centre.y(), centre.z()), cam,
+                                      300, 220, 100, 80, 200, 160, kRenderDepthMask);
   int covered = 0, errors = 0;
   for (int y = 0; y < roi_cam.height; ++y) {
     for (int x = 0; x < roi_cam.width; ++x) {
@@ -390,8 +392,8 @@ TEST(Render, Sim3ScaleScalesTheSilhouetteButNotTheObjectCoordinates) {
   cam_from_obj.scale = 2.0;
   const RenderBuffers b =
       RenderMesh(sphere, cam_from_obj, cam, kRenderMask | kRenderObjectCoords | kRenderDepth);
-  EXPECT_NEAR(CountNonZero(b.mask) / SphereSilhouetteArea(cam, cam_from_obj.translation, 0.2),
-              1.0, 0.01);
+  EXPECT_NEAR(CountNonZero(b.mask) / SphereSilhouetteArea(cam, cam_from_obj.translation, 0.2), 1.0,
+              0.01);
   double min_r = 1e9, max_r = 0, min_depth = 1e9;
   for (int y = 0; y < cam.height; ++y) {
     for (int x = 0; x < cam.width; ++x) {
@@ -440,7 +442,8 @@ void ExpectFloorRows(double z_min, double z_near, int first_row, int last_row) {
   PinholeCamera cam = Camera(640, 480, 200);
   Mesh floor;
   const float z0 = static_cast<float>(z_min);
-  floor.vertices = {{-100.f, 0.5f, z0}, {100.f, 0.5f, z0}, {100.f, 0.5f, 20.f}, {-100.f, 0.5f, 20.f}};
+  floor.vertices = {
+      {-100.f, 0.5f, z0}, {100.f, 0.5f, z0}, {100.f, 0.5f, 20.f}, {-100.f, 0.5f, 20.f}};
   floor.faces = {{0, 1, 2}, {0, 2, 3}};
   RenderOptions options;
   options.z_near_m = z_near;
@@ -584,9 +587,9 @@ TEST(Render, TextureIsSampledBilinearlyWithVUp) {
   // at image (150 + 100 i, 150 + 100 j).
   Mesh rect = RectangleProjectingTo(cam, 1.0, 100, 100, 300, 300);
   rect.texture = cv::Mat(2, 2, CV_8UC3);
-  rect.texture.at<cv::Vec3b>(0, 0) = cv::Vec3b(200, 0, 0);    // top-left
-  rect.texture.at<cv::Vec3b>(0, 1) = cv::Vec3b(0, 200, 0);    // top-right
-  rect.texture.at<cv::Vec3b>(1, 0) = cv::Vec3b(0, 0, 200);    // bottom-left
+  rect.texture.at<cv::Vec3b>(0, 0) = cv::Vec3b(200, 0, 0);      // top-left
+  rect.texture.at<cv::Vec3b>(0, 1) = cv::Vec3b(0, 200, 0);      // top-right
+  rect.texture.at<cv::Vec3b>(1, 0) = cv::Vec3b(0, 0, 200);      // bottom-left
   rect.texture.at<cv::Vec3b>(1, 1) = cv::Vec3b(100, 100, 100);  // bottom-right
   RenderOptions no_shading;
   no_shading.ambient = 1.0;
@@ -596,17 +599,67 @@ TEST(Render, TextureIsSampledBilinearlyWithVUp) {
            std::abs(got[2] - want[2]) <= tol;
   };
   // Pixel centres 0.5 px (1% of a texel) from the texel centres.
-  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(150, 150), {200, 0, 0}, 3)) << b.color.at<cv::Vec3b>(150, 150);
-  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(150, 250), {0, 200, 0}, 3)) << b.color.at<cv::Vec3b>(150, 250);
-  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(250, 150), {0, 0, 200}, 3)) << b.color.at<cv::Vec3b>(250, 150);
+  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(150, 150), {200, 0, 0}, 3))
+      << b.color.at<cv::Vec3b>(150, 150);
+  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(150, 250), {0, 200, 0}, 3))
+      << b.color.at<cv::Vec3b>(150, 250);
+  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(250, 150), {0, 0, 200}, 3))
+      << b.color.at<cv::Vec3b>(250, 150);
   EXPECT_TRUE(close(b.color.at<cv::Vec3b>(250, 250), {100, 100, 100}, 3));
   // Clamped at the border, bilinear in between: midway between the top texels.
   EXPECT_TRUE(close(b.color.at<cv::Vec3b>(101, 101), {200, 0, 0}, 1));
-  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(120, 200), {100, 100, 0}, 3)) << b.color.at<cv::Vec3b>(120, 200);
+  EXPECT_TRUE(close(b.color.at<cv::Vec3b>(120, 200), {100, 100, 0}, 3))
+      << b.color.at<cv::Vec3b>(120, 200);
   // Vertex colours are ignored when a texture is present.
   rect.vertex_colors.assign(rect.vertices.size(), Eigen::Vector3f(1, 1, 1));
   const RenderBuffers b2 = RenderMesh(rect, Translation(0, 0, 1), cam, kRenderColor, no_shading);
   EXPECT_EQ(cv::norm(b.color, b2.color, cv::NORM_INF), 0);
+}
+
+// ResolveSurface gives what the render writes, bit for bit, at every covered pixel: a coloured
+// blob with vertex normals (interpolated, Lambert-shaded colour), a textured rectangle, and a
+// crop at a scale.
+TEST(ResolveSurface, EqualsTheRenderAtEveryCoveredPixel) {
+  const PinholeCamera cam = Camera();
+  Rng rng(5, 0, "resolve_surface_test");
+  Mesh blob = testing::MakeBlob(rng, 0.1, 40, 30);
+  blob.vertex_colors.resize(blob.vertices.size());
+  for (size_t i = 0; i < blob.vertices.size(); ++i) {
+    blob.vertex_colors[i] = Eigen::Vector3f(0.5f + 3 * blob.vertices[i].x(), 0.4f, 0.6f);
+  }
+  Sim3d blob_pose = Translation(0.02, -0.01, 0.7);
+  blob_pose.rotation = So3Exp(Vec3(0.3, -0.5, 0.2));
+  Mesh rect = RectangleProjectingTo(cam, 1.0, 100, 100, 300, 300);
+  rect.texture = cv::Mat(2, 2, CV_8UC3, cv::Scalar(30, 180, 90));
+  rect.texture.at<cv::Vec3b>(1, 0) = cv::Vec3b(0, 0, 200);
+  const unsigned attributes = kRenderObjectCoords | kRenderNormals | kRenderColor;
+  const std::vector<std::pair<const Mesh*, Sim3d>> cases = {{&blob, blob_pose},
+                                                            {&rect, Translation(0, 0, 1)}};
+  for (const PinholeCamera& camera : {cam, cam.CroppedAndScaled(250, 170, 140, 140, 96, 96)}) {
+    for (const auto& [mesh, pose] : cases) {
+      const RenderBuffers full = RenderMesh(*mesh, pose, camera, kRenderAll);
+      std::vector<SurfacePixel> pixels;
+      for (int y = 0; y < camera.height; ++y) {
+        for (int x = 0; x < camera.width; ++x) {
+          const int face = full.face_id.at<int32_t>(y, x);
+          if (face >= 0) pixels.push_back({x, y, face});
+        }
+      }
+      ASSERT_GT(pixels.size(), 100u);
+      const std::vector<SurfaceAttributes> at =
+          ResolveSurface({mesh, pose, 1}, camera, pixels, attributes);
+      ASSERT_EQ(at.size(), pixels.size());
+      int differ = 0;
+      for (size_t k = 0; k < pixels.size(); ++k) {
+        const int x = pixels[k].x, y = pixels[k].y;
+        differ += at[k].point_in_obj != full.object_coords.at<cv::Vec3f>(y, x);
+        differ += at[k].normal_in_cam != full.normals.at<cv::Vec3f>(y, x);
+        differ += at[k].color != full.color.at<cv::Vec3b>(y, x);
+      }
+      EXPECT_EQ(differ, 0);
+    }
+  }
+  EXPECT_THROW(ResolveSurface({&blob, blob_pose, 1}, cam, {{10, 10, -1}}, attributes), InputError);
 }
 
 TEST(Render, BackFaceCullingDropsFacesSeenFromBehind) {
@@ -642,8 +695,8 @@ TEST(Render, ClosedSurfacesSkipBackFacesWithTheSameResult) {
     for (int trial = 0; trial < 8; ++trial) {
       Sim3d pose;
       pose.rotation = So3Exp(Vec3(rng.Normal(), rng.Normal(), rng.Normal()));
-      pose.translation = Vec3(rng.Uniform(-0.1, 0.1), rng.Uniform(-0.08, 0.08),
-                              rng.Uniform(0.3, 0.8));
+      pose.translation =
+          Vec3(rng.Uniform(-0.1, 0.1), rng.Uniform(-0.08, 0.08), rng.Uniform(0.3, 0.8));
       // Full frame and a downscaled crop (triangles of about a pixel).
       for (const PinholeCamera& c : {cam, cam.CroppedAndScaled(40, 30, 80, 60, 24, 18)}) {
         const RenderBuffers all = RenderMesh(meshes[m], pose, c, kRenderDepthMask);

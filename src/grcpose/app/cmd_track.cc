@@ -83,7 +83,11 @@ void AddTrackerOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& ch
   cmd->add_option("--top-k", choices.top_k,
                   "Candidates kept per frame (default 64 generated mesh, 128 metric CAD)");
   cmd->add_option("--render-faces", options.tracker.frame.max_render_faces,
-                  "Faces of the simplified mesh that emission renders and mode refinement fits")
+                  "Faces of the simplified mesh that mode refinement fits and masks are predicted "
+                  "with")
+      ->capture_default_str();
+  cmd->add_option("--emission-faces", options.tracker.frame.max_emission_faces,
+                  "Faces of the simplified mesh that emission renders (64 px crops)")
       ->capture_default_str();
   cmd->add_option("--emission-colour-weight", options.tracker.frame.emission.w_chroma,
                   "Weight of the chromaticity residual in the emission (meshes with colour)")

@@ -786,7 +786,10 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   const TrackerOptions tracker_options =
       DeriveTrackerOptions(*model, options.depth, options.tracker);
   Tracker tracker(model, tracker_options);
-  FrameEstimator framewise(tracker_options.frame, model->object(), model->bank());
+  // --framewise estimates every frame with its own estimator (built only then: it simplifies
+  // the meshes it renders).
+  std::optional<FrameEstimator> framewise;
+  if (options.framewise) framewise.emplace(tracker_options.frame, model->object(), model->bank());
 
   TrackOutput out;
   const bool run_offline =
@@ -799,7 +802,7 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
   TrackedFrames frames(src.im_ids.size(), refine_offline);
   for (size_t k = 0; k < src.im_ids.size(); ++k) {
     tracker.SetNumThreads(frame_threads());
-    framewise.SetNumThreads(frame_threads());
+    if (framewise) framewise->SetNumThreads(frame_threads());
     std::optional<FrameInput> read = ReadFrame(options, src, k, out.bad_frames, on_bad_frame);
     if (!read) {
       frames.skipped[k] = 1;
@@ -809,7 +812,8 @@ TrackOutput RunOneTrack(const TrackJobOptions& options, const TrackSource& src,
     } else {
       frames.cameras[k] = read->camera;
       if (options.framewise) {
-        EstimateFramewise(src, k, *read, model->extractor(), framewise, masks_staging, frames, out);
+        EstimateFramewise(src, k, *read, model->extractor(), *framewise, masks_staging, frames,
+                          out);
       } else {
         StepCausal(src, k, *read, tracker, refine_offline, masks_staging, frames, out);
       }

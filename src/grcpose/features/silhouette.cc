@@ -108,7 +108,13 @@ cv::Mat NormalizedSilhouette::Image() const {
   return image;
 }
 
-double SilhouetteIoU(const NormalizedSilhouette& a, const NormalizedSilhouette& b) {
+// Cloned for CPUs with POPCNT (chosen at load time): Debian's baseline x86-64 has none, and
+// std::popcount then calls libgcc's bit-twiddling __popcountdi2 per word.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+[[gnu::target_clones("popcnt", "default")]]
+#endif
+double
+SilhouetteIoU(const NormalizedSilhouette& a, const NormalizedSilhouette& b) {
   if (a.side != b.side || a.bits.size() != b.bits.size()) return 0.0;
   int inter = 0, uni = 0;
   for (size_t i = 0; i < a.bits.size(); ++i) {

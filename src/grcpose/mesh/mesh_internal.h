@@ -34,6 +34,9 @@ cv::Mat DecodeTextureBytes(std::string_view bytes, const std::filesystem::path& 
 // [0, 1) wraps (repeat), neighbours clamp at the image border. Accepts 8-bit 1, 3 or 4 channels
 // (BGR order).
 Vec3 SampleTextureRgb(const cv::Mat& texture, const Eigen::Vector2f& uv);
+// Vertex colours (RGB in [0, 1]): the mesh's own, else its texture sampled at each vertex's uv,
+// else none (empty).
+std::vector<Eigen::Vector3f> VertexColours(const Mesh& mesh);
 
 // Outward-oriented convex-hull triangles indexing `points` (qhull, triangulated output).
 // Empty when the points do not span 3D (fewer than 4 non-coplanar points) or qhull fails.

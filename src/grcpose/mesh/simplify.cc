@@ -20,26 +20,27 @@ struct CellHash {
 };
 
 struct FaceHash {
-  size_t operator()(const std::array<int, 3>& f) const {
-    return CellHash{}({f[0], f[1], f[2]});
-  }
+  size_t operator()(const std::array<int, 3>& f) const { return CellHash{}({f[0], f[1], f[2]}); }
 };
 
-// Vertex colours, from the texture when the mesh has one.
+}  // namespace
+
+namespace mesh_internal {
+
 std::vector<Eigen::Vector3f> VertexColours(const Mesh& mesh) {
   if (mesh.HasColors()) return mesh.vertex_colors;
   if (!mesh.HasTexture()) return {};
   std::vector<Eigen::Vector3f> colours(mesh.vertices.size());
   for (size_t i = 0; i < mesh.vertices.size(); ++i) {
-    colours[i] = mesh_internal::SampleTextureRgb(mesh.texture, mesh.vertex_uvs[i]).cast<float>();
+    colours[i] = SampleTextureRgb(mesh.texture, mesh.vertex_uvs[i]).cast<float>();
   }
   return colours;
 }
 
-}  // namespace
+}  // namespace mesh_internal
 
 Mesh ClusterVertices(const Mesh& mesh, double cell, const Vec3& grid_origin) {
-  const std::vector<Eigen::Vector3f> colours = VertexColours(mesh);
+  const std::vector<Eigen::Vector3f> colours = mesh_internal::VertexColours(mesh);
   const bool has_colour = !colours.empty();
   // Clusters are numbered in order of first appearance, so the output is deterministic.
   std::unordered_map<std::array<int64_t, 3>, int, CellHash> cluster_of_cell;
@@ -82,7 +83,8 @@ Mesh ClusterVertices(const Mesh& mesh, double cell, const Vec3& grid_origin) {
       if (v < 0) {
         v = static_cast<int>(out.vertices.size());
         out.vertices.push_back((position_sum[g[k]] / members[g[k]]).cast<float>());
-        if (has_colour) out.vertex_colors.push_back((colour_sum[g[k]] / members[g[k]]).cast<float>());
+        if (has_colour)
+          out.vertex_colors.push_back((colour_sum[g[k]] / members[g[k]]).cast<float>());
       }
       face[k] = v;
     }
@@ -93,28 +95,8 @@ Mesh ClusterVertices(const Mesh& mesh, double cell, const Vec3& grid_origin) {
 
 Mesh SimplifyForRendering(const Mesh& mesh, int max_faces) {
   if (static_cast<int>(mesh.faces.size()) <= max_faces || mesh.vertices.empty()) return mesh;
-  const Eigen::AlignedBox3d box = MeshBoundingBox(mesh);
-  const double extent = box.sizes().maxCoeff();
-  if (!(extent > 0)) return mesh;
-  const Vec3 origin = box.min();
-  // Face count falls (roughly) monotonically as the cell grows: bisect on log(cell).
-  double lo = extent * 1e-4, hi = extent * 0.25;
-  Mesh best;
-  for (int iter = 0; iter < 24; ++iter) {
-    const double cell = std::sqrt(lo * hi);
-    Mesh candidate = ClusterVertices(mesh, cell, origin);
-    const int faces = static_cast<int>(candidate.faces.size());
-    if (faces > max_faces) {
-      lo = cell;
-    } else {
-      hi = cell;
-      if (best.faces.size() < candidate.faces.size()) best = std::move(candidate);
-      if (2 * faces >= max_faces) break;
-    }
-  }
-  if (best.faces.empty()) return mesh;
-  ComputeVertexNormals(best);
-  return best;
+  Mesh simplified = DecimateByEdgeCollapse(mesh, max_faces);
+  return simplified.faces.empty() ? mesh : simplified;
 }
 
 }  // namespace grcpose

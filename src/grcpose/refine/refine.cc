@@ -69,15 +69,20 @@ ActiveTerms FindActiveTerms(const RefineInput& input) {
 // The SDF / chromaticity region: the projected box at the start grown by 15% of its size and
 // 16 px (pose updates are small, and the box of the mesh's bounding box is larger than the
 // silhouette), clipped to the image.
-FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, const cv::Rect2d& box) {
-  FrameData frame;
-  frame.camera = input.camera;
+cv::Rect RefineRegion(const cv::Rect2d& box, const PinholeCamera& camera) {
   const double margin_x = 0.15 * box.width + 16, margin_y = 0.15 * box.height + 16;
   const cv::Rect grown(static_cast<int>(std::floor(box.x - margin_x)),
                        static_cast<int>(std::floor(box.y - margin_y)),
                        static_cast<int>(std::ceil(box.width + 2 * margin_x)),
                        static_cast<int>(std::ceil(box.height + 2 * margin_y)));
-  frame.roi = grown & cv::Rect(0, 0, input.camera.width, input.camera.height);
+  return grown & cv::Rect(0, 0, camera.width, camera.height);
+}
+
+FrameData PrepareFrameOver(const RefineInput& input, const ActiveTerms& active,
+                           const cv::Rect& roi) {
+  FrameData frame;
+  frame.camera = input.camera;
+  frame.roi = roi & cv::Rect(0, 0, input.camera.width, input.camera.height);
   if (frame.roi.width < 2 || frame.roi.height < 2) return frame;
   if (active.sil) frame.sdf_px = refine_detail::MaskSignedDistance(input.mask, frame.roi);
   if (active.sil && input.occluded.type() == CV_8U && input.occluded.size() == input.mask.size()) {
@@ -91,11 +96,16 @@ FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, cons
   return frame;
 }
 
+FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, const cv::Rect2d& box) {
+  return PrepareFrameOver(input, active, RefineRegion(box, input.camera));
+}
+
 namespace {
 
-void AddContourPoints(const RenderBuffers& buffers, double target_px, int max_points,
-                      Correspondences* set) {
-  std::vector<Vec3> contour;
+// Silhouette contour pixels of the render (mask pixels with a background 4-neighbour or on the
+// render's edge), subsampled to at most max_points in scan order.
+std::vector<SurfacePixel> ContourPixels(const RenderBuffers& buffers, int max_points) {
+  std::vector<SurfacePixel> contour;
   const cv::Mat& mask = buffers.mask;
   for (int y = 0; y < mask.rows; ++y) {
     const uint8_t* row = mask.ptr<uint8_t>(y);
@@ -104,16 +114,15 @@ void AddContourPoints(const RenderBuffers& buffers, double target_px, int max_po
       const bool boundary = x == 0 || y == 0 || x + 1 == mask.cols || y + 1 == mask.rows ||
                             !row[x - 1] || !row[x + 1] || !mask.ptr<uint8_t>(y - 1)[x] ||
                             !mask.ptr<uint8_t>(y + 1)[x];
-      if (boundary) {
-        const cv::Vec3f& p = buffers.object_coords.at<cv::Vec3f>(y, x);
-        contour.emplace_back(p[0], p[1], p[2]);
-      }
+      if (boundary) contour.push_back({x, y, buffers.face_id.ptr<int32_t>(y)[x]});
     }
   }
+  std::vector<SurfacePixel> kept;
   const double stride = std::max(1.0, static_cast<double>(contour.size()) / max_points);
   for (double k = 0; k < static_cast<double>(contour.size()); k += stride) {
-    set->contour.push_back({contour[static_cast<size_t>(k)], target_px});
+    kept.push_back(contour[static_cast<size_t>(k)]);
   }
+  return kept;
 }
 
 // Fills the measurement of one surface point at `cam_from_obj` (the pose of the render).
@@ -149,44 +158,60 @@ std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
   const double shrink = std::max(1.0, std::max(crop_w, crop_h) / options.max_render_px);
   const int out_w = std::max(2, static_cast<int>(std::ceil(crop_w / shrink)));
   const int out_h = std::max(2, static_cast<int>(std::ceil(crop_h / shrink)));
-  const unsigned outputs = kRenderMask | kRenderObjectCoords | kRenderNormals |
-                           (builder.active->rgb ? unsigned{kRenderColor} : 0u);
+  // The render gives the silhouette and the face at each pixel; object coordinates, normals and
+  // colour are resolved only at the contour and grid pixels used below.
   RenderOptions render_options;
   render_options.closed_surfaces = options.closed_surface;
+  const PinholeCamera roi_camera =
+      frame.camera.CroppedAndScaled(box->x - pad, box->y - pad, crop_w, crop_h, out_w, out_h);
+  const RenderItem item{builder.input->mesh, cam_from_obj, 1};
   const RenderBuffers buffers =
-      RenderRoi(*builder.input->mesh, cam_from_obj, frame.camera, box->x - pad, box->y - pad,
-                crop_w, crop_h, out_w, out_h, outputs, render_options);
+      Render({item}, roi_camera, kRenderMask | kRenderFaceId, render_options);
 
   Correspondences set;
   // A render pixel centre lies half a render pixel inside the rendered boundary, i.e. at SDF
   // -0.5 (crop_w / out_w) frame px when the pose is right.
   if (!frame.sdf_px.empty()) {
-    AddContourPoints(buffers, -0.5 * crop_w / out_w, options.max_contour_points, &set);
+    const std::vector<SurfacePixel> contour = ContourPixels(buffers, options.max_contour_points);
+    const std::vector<SurfaceAttributes> at =
+        ResolveSurface(item, roi_camera, contour, kRenderObjectCoords, render_options);
+    const double target_px = -0.5 * crop_w / out_w;
+    for (const SurfaceAttributes& a : at) {
+      set.contour.push_back(
+          {Vec3(a.point_in_obj[0], a.point_in_obj[1], a.point_in_obj[2]), target_px});
+    }
   }
   const int covered = cv::countNonZero(buffers.mask);
   const int stride =
       std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(covered) /
                                                        std::max(1, options.max_surface_points)))));
-  const Mat3 obj_from_cam_rotation = cam_from_obj.rotation.transpose();
+  std::vector<SurfacePixel> grid;
   for (int y = stride / 2; y < out_h; y += stride) {
     for (int x = stride / 2; x < out_w; x += stride) {
-      if (!buffers.mask.at<uint8_t>(y, x)) continue;
-      const cv::Vec3f& p = buffers.object_coords.at<cv::Vec3f>(y, x);
-      const cv::Vec3f& n = buffers.normals.at<cv::Vec3f>(y, x);
-      refine_detail::SurfacePoint sp;
-      sp.point_in_obj = Vec3(p[0], p[1], p[2]);
-      sp.normal_in_obj = obj_from_cam_rotation * Vec3(n[0], n[1], n[2]);
-      if (builder.active->rgb) {
-        const cv::Vec3b& c = buffers.color.at<cv::Vec3b>(y, x);
-        sp.has_color = true;
-        sp.model_chroma = refine_detail::Chromaticity(c[0], c[1], c[2]);
-      }
-      Associate(frame, cam_from_obj, options, &sp);
-      if (!sp.has_depth && !sp.has_color) continue;
-      set.num_depth += sp.has_depth;
-      set.num_color += sp.has_color;
-      set.surface.push_back(sp);
+      if (buffers.mask.at<uint8_t>(y, x)) grid.push_back({x, y, buffers.face_id.at<int32_t>(y, x)});
     }
+  }
+  const unsigned surface_outputs =
+      kRenderObjectCoords | kRenderNormals | (builder.active->rgb ? unsigned{kRenderColor} : 0u);
+  const std::vector<SurfaceAttributes> at =
+      ResolveSurface(item, roi_camera, grid, surface_outputs, render_options);
+  const Mat3 obj_from_cam_rotation = cam_from_obj.rotation.transpose();
+  for (const SurfaceAttributes& a : at) {
+    const cv::Vec3f& p = a.point_in_obj;
+    const cv::Vec3f& n = a.normal_in_cam;
+    refine_detail::SurfacePoint sp;
+    sp.point_in_obj = Vec3(p[0], p[1], p[2]);
+    sp.normal_in_obj = obj_from_cam_rotation * Vec3(n[0], n[1], n[2]);
+    if (builder.active->rgb) {
+      const cv::Vec3b& c = a.color;
+      sp.has_color = true;
+      sp.model_chroma = refine_detail::Chromaticity(c[0], c[1], c[2]);
+    }
+    Associate(frame, cam_from_obj, options, &sp);
+    if (!sp.has_depth && !sp.has_color) continue;
+    set.num_depth += sp.has_depth;
+    set.num_color += sp.has_color;
+    set.surface.push_back(sp);
   }
   if (set.contour.empty() && set.surface.empty()) return std::nullopt;
   return set;
@@ -347,8 +372,29 @@ std::string RefineOptions::Validate() const {
   return {};
 }
 
+PreparedRefineFrame PrepareRefineFrame(const RefineInput& input,
+                                       const std::vector<Sim3d>& starts_cam_from_obj) {
+  if (!input.mesh || input.mesh->vertices.empty() || !input.camera.Validate().empty()) return {};
+  const ActiveTerms active = FindActiveTerms(input);
+  if (!active.Any()) return {};
+  const std::array<Vec3, 8> corners = BoxCorners(*input.mesh);
+  cv::Rect all;
+  double separate_px = 0;
+  for (const Sim3d& start : starts_cam_from_obj) {
+    if (!start.AllFinite() || !(start.scale > 0)) continue;
+    const std::optional<cv::Rect2d> box = ProjectedBox(corners, start, input.camera);
+    if (!box) continue;
+    const cv::Rect region = refine_detail::RefineRegion(*box, input.camera);
+    if (region.width < 2 || region.height < 2) continue;
+    all = all.area() == 0 ? region : (all | region);
+    separate_px += region.area();
+  }
+  if (all.area() == 0 || all.area() > separate_px) return {};
+  return {std::make_shared<const FrameData>(refine_detail::PrepareFrameOver(input, active, all))};
+}
+
 RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_obj,
-                        const RefineOptions& options) {
+                        const RefineOptions& options, const PreparedRefineFrame& prepared) {
   if (const std::string error = options.Validate(); !error.empty()) {
     throw OptionsError("RefineOptions: " + error);
   }
@@ -374,7 +420,12 @@ RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_ob
   const std::optional<cv::Rect2d> box =
       ProjectedBox(builder.corners_in_obj, start_cam_from_obj, input.camera);
   if (!box) return fail("object behind the camera");
-  const FrameData frame = PrepareFrame(input, active, *box);
+  const cv::Rect region = refine_detail::RefineRegion(*box, input.camera);
+  const bool shared = prepared.data && region.width >= 2 && region.height >= 2 &&
+                      (prepared.data->roi & region) == region;
+  std::optional<FrameData> own;
+  if (!shared) own = refine_detail::PrepareFrameOver(input, active, region);
+  const FrameData& frame = shared ? *prepared.data : *own;
   result.ms_prepare = MillisecondsSince(clock);
 
   Objective objective{&frame, &options, {}, {}, start_cam_from_obj, input.cam_from_obj_temporal};

@@ -8,9 +8,11 @@
 // increase. The paper runs Adam on a GPU rasterizer; here one CPU ROI render per outer
 // iteration gives fixed model points and LM runs on them (as ICG), with analytic Jacobians.
 
+#include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "grcpose/geometry/camera.h"
 #include "grcpose/geometry/sim3.h"
@@ -79,10 +81,27 @@ struct RefineResult {
   std::string message;                                 // why the start was returned, when it was
 };
 
+namespace refine_detail {
+struct FrameData;
+}
+
+// One frame's measurement images (mask SDF, occluded pixels, chromaticity) over the union of
+// the regions that RefinePose would prepare for each of `starts`, for several refinements of
+// that frame (the frame estimator refines up to 9 modes against one mask). Null data when no
+// term is active or the union is larger than the separate regions together.
+struct PreparedRefineFrame {
+  std::shared_ptr<const refine_detail::FrameData> data;
+};
+PreparedRefineFrame PrepareRefineFrame(const RefineInput& input,
+                                       const std::vector<Sim3d>& starts_cam_from_obj);
+
 // Refines start_cam_from_obj against the frame's mask, depth and colour. Without any
 // measurement term (no mask and no depth), with a degenerate input or 0 iterations it returns
-// the start with accepted = false. Throws OptionsError when options.Validate() fails.
+// the start with accepted = false. `prepared` (from the same input) is used when it covers the
+// start's region; the SDF there is then the one of the larger region (equal wherever the mask's
+// boundary nearest a pixel lies in both). Throws OptionsError when options.Validate() fails.
 RefineResult RefinePose(const RefineInput& input, const Sim3d& start_cam_from_obj,
-                        const RefineOptions& options = {});
+                        const RefineOptions& options = {},
+                        const PreparedRefineFrame& prepared = {});
 
 }  // namespace grcpose

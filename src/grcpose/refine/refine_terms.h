@@ -146,8 +146,13 @@ struct ActiveTerms {
 };
 ActiveTerms FindActiveTerms(const RefineInput& input);
 
-// The SDF / chromaticity region is the projected bounding box `box` (continuous image
+// The SDF / chromaticity region of a pose: the projected bounding box `box` (continuous image
 // coordinates) grown by 15% of its size and 16 px, clipped to the image.
+cv::Rect RefineRegion(const cv::Rect2d& box, const PinholeCamera& camera);
+// The frame's measurement images over `roi` (frame pixels).
+FrameData PrepareFrameOver(const RefineInput& input, const ActiveTerms& active,
+                           const cv::Rect& roi);
+// PrepareFrameOver(RefineRegion(box)).
 FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, const cv::Rect2d& box);
 
 struct SetBuilder {

@@ -590,12 +590,12 @@ ItemsSetup SetUpItems(const std::vector<RenderItem>& items, bool want_color) {
 
 // One item into the z-buffer: its vertices transformed and projected once, then its faces
 // (large ones rasterized at once, small ones after, in face order).
-void RasterizeItem(const ItemSetup& s, const Sim3d& cam_from_obj, const PinholeCamera& camera,
-                   const RenderOptions& options, const RayToPixels& grid, Scratch& scratch,
-                   DepthTarget& target) {
-  const double z_near = options.z_near_m;
+// x_cam = s R x_obj + t for the item's vertices (and their snapped projections), written to
+// the scratch buffers at the item's vertex offset.
+render_detail::ProjectionSummary TransformItem(const ItemSetup& s, const Sim3d& cam_from_obj,
+                                               const PinholeCamera& camera, double z_near,
+                                               Scratch& scratch) {
   const Mesh& mesh = *s.mesh;
-  // x_cam = s R x_obj + t, vertices transformed once per render.
   const Mat3 sr = cam_from_obj.scale * cam_from_obj.rotation;
   const Vec3& t = cam_from_obj.translation;
   render_detail::VertexProjection projection;
@@ -608,12 +608,24 @@ void RasterizeItem(const ItemSetup& s, const Sim3d& cam_from_obj, const PinholeC
   projection.cx = camera.cx;
   projection.cy = camera.cy;
   projection.z_near = z_near;
-  Vec3* points = scratch.points.data() + s.vertex_begin;
-  ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
-  const size_t nv = mesh.vertices.size();
   static_assert(sizeof(Vec3) == 3 * sizeof(double), "camera-frame vertices are packed xyz");
-  const render_detail::ProjectionSummary projected = render_detail::TransformAndProject(
-      projection, mesh.vertices.data(), nv, reinterpret_cast<double*>(points), screen);
+  return render_detail::TransformAndProject(
+      projection, mesh.vertices.data(), mesh.vertices.size(),
+      reinterpret_cast<double*>(scratch.points.data() + s.vertex_begin),
+      scratch.screen.data() + s.vertex_begin);
+}
+
+void RasterizeItem(const ItemSetup& s, const Sim3d& cam_from_obj, const PinholeCamera& camera,
+                   const RenderOptions& options, const RayToPixels& grid, Scratch& scratch,
+                   DepthTarget& target) {
+  const double z_near = options.z_near_m;
+  const Mesh& mesh = *s.mesh;
+  // Vertices transformed once per render.
+  const render_detail::ProjectionSummary projected =
+      TransformItem(s, cam_from_obj, camera, z_near, scratch);
+  Vec3* points = scratch.points.data() + s.vertex_begin;
+  const ScreenVertex* screen = scratch.screen.data() + s.vertex_begin;
+  const size_t nv = mesh.vertices.size();
   target.cull_back_faces = options.cull_back_faces;
   if (options.closed_surfaces && !options.cull_back_faces) {
     // The camera centre lies outside the vertex bounds for certain when every vertex is in
@@ -701,6 +713,59 @@ RenderBuffers AllocateBuffers(int height, int width, const WantedOutputs& want) 
   return buffers;
 }
 
+// The attributes of `face` (of the item `s`) at pixel centre (u, v), z its depth there: object
+// coordinates, the normal (interpolated vertex normals, else the face's) and the shaded colour,
+// each only when asked for.
+inline void ShadePixel(const ItemSetup& s, const Eigen::Vector3i& face, const FaceShading& shading,
+                       double u, double v, double z, bool want_coords, bool want_normals,
+                       bool want_color, const RenderOptions& options, const Vec3& light,
+                       SurfaceAttributes* out) {
+  const Mesh& mesh = *s.mesh;
+  const double b1 = shading.bary1.At(u, v) * z;
+  const double b2 = shading.bary2.At(u, v) * z;
+  const double b0 = 1.0 - b1 - b2;
+  if (want_coords) {
+    const Vec3 x_obj = b0 * mesh.vertices[face[0]].cast<double>() +
+                       b1 * mesh.vertices[face[1]].cast<double>() +
+                       b2 * mesh.vertices[face[2]].cast<double>();
+    out->point_in_obj = cv::Vec3f(static_cast<float>(x_obj.x()), static_cast<float>(x_obj.y()),
+                                  static_cast<float>(x_obj.z()));
+  }
+  if (!want_normals && !want_color) return;
+  Vec3 normal = shading.normal;
+  if (s.has_normals) {
+    const Vec3 n_obj = b0 * mesh.vertex_normals[face[0]].cast<double>() +
+                       b1 * mesh.vertex_normals[face[1]].cast<double>() +
+                       b2 * mesh.vertex_normals[face[2]].cast<double>();
+    const Vec3 n_cam = s.rotation * n_obj;
+    const double norm = n_cam.norm();
+    if (norm > 1e-12) normal = (shading.back_facing ? -n_cam : n_cam) / norm;
+  }
+  if (want_normals) {
+    out->normal_in_cam = cv::Vec3f(static_cast<float>(normal.x()), static_cast<float>(normal.y()),
+                                   static_cast<float>(normal.z()));
+  }
+  if (!want_color) return;
+  Vec3 bgr = Vec3::Constant(kGreyAlbedo);
+  if (s.has_texture) {
+    const Eigen::Vector2f& t0 = mesh.vertex_uvs[face[0]];
+    const Eigen::Vector2f& t1 = mesh.vertex_uvs[face[1]];
+    const Eigen::Vector2f& t2 = mesh.vertex_uvs[face[2]];
+    bgr = SampleTextureBgr(s.texture, b0 * t0.x() + b1 * t1.x() + b2 * t2.x(),
+                           b0 * t0.y() + b1 * t1.y() + b2 * t2.y());
+  } else if (s.has_colors) {
+    const Vec3 rgb = b0 * mesh.vertex_colors[face[0]].cast<double>() +
+                     b1 * mesh.vertex_colors[face[1]].cast<double>() +
+                     b2 * mesh.vertex_colors[face[2]].cast<double>();
+    bgr = Vec3(rgb.z(), rgb.y(), rgb.x());
+  }
+  // Lambert with ambient: albedo (ambient + (1 - ambient) max(0, n . l)).
+  const double shade = options.ambient + (1.0 - options.ambient) * std::max(0.0, normal.dot(light));
+  out->color = cv::Vec3b(cv::saturate_cast<uint8_t>(255.0 * shade * bgr[0]),
+                         cv::saturate_cast<uint8_t>(255.0 * shade * bgr[1]),
+                         cv::saturate_cast<uint8_t>(255.0 * shade * bgr[2]));
+}
+
 // Resolve pass: the outputs of the winning face at each covered pixel centre (face normals and
 // barycentric planes computed once per visible face, on first use).
 void ResolvePixels(const std::vector<ItemSetup>& setups, Scratch& scratch, const RayToPixels& grid,
@@ -742,54 +807,12 @@ void ResolvePixels(const std::vector<ItemSetup>& setups, Scratch& scratch, const
         ComputeFaceShading(points[face[0]], points[face[1]], points[face[2]], grid, &shading);
         scratch.face_stamp[gid] = stamp;
       }
-      const double b1 = shading.bary1.At(u, v) * z;
-      const double b2 = shading.bary2.At(u, v) * z;
-      const double b0 = 1.0 - b1 - b2;
-      if (want_coords) {
-        const Vec3 x_obj = b0 * mesh.vertices[face[0]].cast<double>() +
-                           b1 * mesh.vertices[face[1]].cast<double>() +
-                           b2 * mesh.vertices[face[2]].cast<double>();
-        buffers.object_coords.ptr<cv::Vec3f>(y)[x] =
-            cv::Vec3f(static_cast<float>(x_obj.x()), static_cast<float>(x_obj.y()),
-                      static_cast<float>(x_obj.z()));
-      }
-      if (!want_normals && !want_color) continue;
-      Vec3 normal = shading.normal;
-      if (s.has_normals) {
-        const Vec3 n_obj = b0 * mesh.vertex_normals[face[0]].cast<double>() +
-                           b1 * mesh.vertex_normals[face[1]].cast<double>() +
-                           b2 * mesh.vertex_normals[face[2]].cast<double>();
-        const Vec3 n_cam = s.rotation * n_obj;
-        const double norm = n_cam.norm();
-        if (norm > 1e-12) normal = (shading.back_facing ? -n_cam : n_cam) / norm;
-      }
-      if (want_normals) {
-        buffers.normals.ptr<cv::Vec3f>(y)[x] =
-            cv::Vec3f(static_cast<float>(normal.x()), static_cast<float>(normal.y()),
-                      static_cast<float>(normal.z()));
-      }
-      if (want_color) {
-        Vec3 bgr = Vec3::Constant(kGreyAlbedo);
-        if (s.has_texture) {
-          const Eigen::Vector2f& t0 = mesh.vertex_uvs[face[0]];
-          const Eigen::Vector2f& t1 = mesh.vertex_uvs[face[1]];
-          const Eigen::Vector2f& t2 = mesh.vertex_uvs[face[2]];
-          bgr = SampleTextureBgr(s.texture, b0 * t0.x() + b1 * t1.x() + b2 * t2.x(),
-                                 b0 * t0.y() + b1 * t1.y() + b2 * t2.y());
-        } else if (s.has_colors) {
-          const Vec3 rgb = b0 * mesh.vertex_colors[face[0]].cast<double>() +
-                           b1 * mesh.vertex_colors[face[1]].cast<double>() +
-                           b2 * mesh.vertex_colors[face[2]].cast<double>();
-          bgr = Vec3(rgb.z(), rgb.y(), rgb.x());
-        }
-        // Lambert with ambient: albedo (ambient + (1 - ambient) max(0, n . l)).
-        const double shade =
-            options.ambient + (1.0 - options.ambient) * std::max(0.0, normal.dot(light));
-        buffers.color.ptr<cv::Vec3b>(y)[x] =
-            cv::Vec3b(cv::saturate_cast<uint8_t>(255.0 * shade * bgr[0]),
-                      cv::saturate_cast<uint8_t>(255.0 * shade * bgr[1]),
-                      cv::saturate_cast<uint8_t>(255.0 * shade * bgr[2]));
-      }
+      SurfaceAttributes a;
+      ShadePixel(s, face, shading, u, v, z, want.coords, want_normals, want_color, options, light,
+                 &a);
+      if (want_coords) buffers.object_coords.ptr<cv::Vec3f>(y)[x] = a.point_in_obj;
+      if (want_normals) buffers.normals.ptr<cv::Vec3f>(y)[x] = a.normal_in_cam;
+      if (want_color) buffers.color.ptr<cv::Vec3b>(y)[x] = a.color;
     }
   }
 }
@@ -876,6 +899,54 @@ RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& 
   }
   ResolvePixels(setups, scratch, grid, want, options, width, height, buffers);
   return buffers;
+}
+
+std::vector<SurfaceAttributes> ResolveSurface(const RenderItem& item, const PinholeCamera& camera,
+                                              const std::vector<SurfacePixel>& pixels,
+                                              unsigned outputs, const RenderOptions& options) {
+  if (const std::string error = options.Validate(); !error.empty()) {
+    throw OptionsError("RenderOptions: " + error);
+  }
+  if (const std::string error = camera.Validate(); !error.empty()) {
+    throw OptionsError("render camera: " + error);
+  }
+  std::vector<SurfaceAttributes> out(pixels.size());
+  if (pixels.empty() || !PoseUsable(item.cam_from_obj)) return out;
+  const bool want_coords = (outputs & kRenderObjectCoords) != 0;
+  const bool want_normals = (outputs & kRenderNormals) != 0;
+  const bool want_color = (outputs & kRenderColor) != 0;
+  const ItemsSetup layout = SetUpItems({item}, want_color);
+  const ItemSetup& s = layout.setups[0];
+  Scratch& scratch = ThreadScratch();
+  if (scratch.points.size() < static_cast<size_t>(layout.total_vertices)) {
+    scratch.points.resize(layout.total_vertices);
+    scratch.screen.resize(layout.total_vertices);
+  }
+  // The same camera-frame vertices, 1/z plane and face shading as the render's.
+  TransformItem(s, item.cam_from_obj, camera, options.z_near_m, scratch);
+  const Vec3* points = scratch.points.data();
+  const RayToPixels grid(camera);
+  const Vec3 light = options.light_dir_in_cam.normalized();
+  const Mesh& mesh = *item.mesh;
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const SurfacePixel& px = pixels[k];
+    if (px.face < 0 || static_cast<size_t>(px.face) >= mesh.faces.size()) {
+      throw InputError("ResolveSurface",
+                       "face " + std::to_string(px.face) + " is not a face of the mesh");
+    }
+    const Eigen::Vector3i& face = mesh.faces[px.face];
+    PixelPlane plane;
+    if (!InverseDepthPlane(points[face[0]], points[face[1]], points[face[2]], grid, &plane)) {
+      continue;
+    }
+    const double u = px.x + 0.5, v = px.y + 0.5;
+    const double z = 1.0 / plane.At(u, v);
+    FaceShading shading;
+    ComputeFaceShading(points[face[0]], points[face[1]], points[face[2]], grid, &shading);
+    ShadePixel(s, face, shading, u, v, z, want_coords, want_normals, want_color, options, light,
+               &out[k]);
+  }
+  return out;
 }
 
 RenderBuffers RenderMesh(const Mesh& mesh, const Sim3d& cam_from_obj, const PinholeCamera& camera,

@@ -33,7 +33,7 @@ struct RenderItem {
 };
 
 struct RenderOptions {
-  double z_near_m = 1e-3;  // triangles with any vertex closer than this are clipped away
+  double z_near_m = 1e-3;        // triangles with any vertex closer than this are clipped away
   bool cull_back_faces = false;  // generated meshes are not always consistently oriented
   // Set when every item's mesh passes IsClosedOutwardSurface. Back faces of such a surface are
   // hidden from any camera outside it, so they are skipped for each item whose vertex bounds
@@ -50,6 +50,27 @@ struct RenderOptions {
 // fill rule, as OpenGL); depth is interpolated perspective-correctly. Deterministic.
 RenderBuffers Render(const std::vector<RenderItem>& items, const PinholeCamera& camera,
                      unsigned outputs, const RenderOptions& options = {});
+
+// What Render resolves at a covered pixel, from its winning face.
+struct SurfaceAttributes {
+  cv::Vec3f point_in_obj{0, 0, 0};   // kRenderObjectCoords
+  cv::Vec3f normal_in_cam{0, 0, 0};  // kRenderNormals
+  cv::Vec3b color{0, 0, 0};          // kRenderColor (BGR)
+};
+// A pixel of a render and the face that won it (its kRenderFaceId value, >= 0).
+struct SurfacePixel {
+  int x = 0, y = 0;
+  int face = 0;
+};
+
+// The attributes that Render(item, camera, outputs, options) writes at each of `pixels`
+// (object coordinates, normals, colour: those requested in `outputs`), bit for bit, computed
+// for those pixels alone: a render of the mask and face ids, then this for the few pixels a
+// caller samples, costs less than resolving every covered pixel. Throws as Render does, and
+// InputError for a face index outside the mesh.
+std::vector<SurfaceAttributes> ResolveSurface(const RenderItem& item, const PinholeCamera& camera,
+                                              const std::vector<SurfacePixel>& pixels,
+                                              unsigned outputs, const RenderOptions& options = {});
 
 // Convenience: one mesh.
 RenderBuffers RenderMesh(const Mesh& mesh, const Sim3d& cam_from_obj, const PinholeCamera& camera,

@@ -68,6 +68,7 @@ std::string FrameEstimatorOptions::Validate() const {
   }
   if (top_k < 1) return "top_k must be >= 1";
   if (max_render_faces < 100) return "max_render_faces must be >= 100";
+  if (max_emission_faces < 100) return "max_emission_faces must be >= 100";
   if (num_threads < 1) return "num_threads must be >= 1";
   if (refine_modes < 0 || refine_modes_predicted < 0)
     return "refine_modes and refine_modes_predicted must be >= 0";
@@ -85,6 +86,8 @@ FrameEstimator::FrameEstimator(const FrameEstimatorOptions& options, const Onboa
   points_in_obj_ = object.samples.points;
   render_mesh_ = SimplifyForRendering(object.mesh, options.max_render_faces);
   render_mesh_closed_ = IsClosedOutwardSurface(render_mesh_);
+  emission_mesh_ = SimplifyForRendering(object.mesh, options.max_emission_faces);
+  emission_mesh_closed_ = IsClosedOutwardSurface(emission_mesh_);
   normals_in_obj_ = object.samples.normals;
 }
 
@@ -455,10 +458,14 @@ void RefineModes(const FrameContext& ctx, int num_modes, const std::vector<int>&
   RefineOptions ro = ctx.options.mode_refine;
   ro.estimate_scale = ctx.estimate_scale;
   ro.closed_surface = ctx.render_mesh_closed;
+  // The mask's SDF and the chromaticity are prepared once over the modes' regions together.
+  std::vector<Sim3d> starts;
+  for (const int m : modes) starts.push_back(rows[chosen[m]].candidate.cam_from_obj);
+  const PreparedRefineFrame prepared = PrepareRefineFrame(in, starts);
   std::vector<char> accepted(modes.size(), 0);
   ParallelFor(static_cast<int>(modes.size()), ctx.options.num_threads, [&](int i) {
     Row& row = rows[chosen[modes[i]]];
-    const RefineResult r = RefinePose(in, row.candidate.cam_from_obj, ro);
+    const RefineResult r = RefinePose(in, row.candidate.cam_from_obj, ro, prepared);
     if (!r.accepted || !r.cam_from_obj.AllFinite()) return;
     row.candidate.cam_from_obj = r.cam_from_obj;
     row.candidate.world_from_obj = ctx.obs.world_from_cam * r.cam_from_obj;
@@ -594,7 +601,7 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
 
   GeoCorrMatcher matcher(options_.matcher, points_in_obj_, normals_in_obj_,
                          bank_.point_descriptors());
-  EmissionScorer scorer(options_.emission, render_mesh_, render_mesh_closed_);
+  EmissionScorer scorer(options_.emission, emission_mesh_, emission_mesh_closed_);
   Timed(diag.ms_frame_setup, [&] {
     matcher.SetFrame(obs, diameter, memory);
     matcher.SetMemorySlots(slot_of_point_);

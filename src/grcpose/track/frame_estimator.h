@@ -42,13 +42,16 @@ struct FrameEstimatorOptions {
   // Metric scale: the candidates' scale is fixed to 1 (metric CAD, or the RGB-only lane whose
   // chart already applies the scale prior). Otherwise scale is estimated from scene geometry.
   bool metric_scale = true;
-  // Emission (and mode refinement) renders the mesh itself up to this many faces, else a
-  // vertex-clustered copy. Coarse copies cost accuracy even in the ~96 px ROI: clustered to
-  // 1.2k faces, the 22k-face mug of hard seed 11 renders 10% smaller (silhouette IoU 0.90 with
-  // the exact render), more than the handle that tells its poses apart; metric CAD + depth
-  // causal AR on hard seeds 11-14 rose from 73.4 / 72.6 / 78.9 / 76.8 at 1500 faces to
-  // 79.4 / 75.0 / 82.8 / 78.5 with the full meshes, for about 25% more time per frame.
+  // Mode refinement and mask prediction render the mesh itself up to this many faces, else an
+  // edge-collapsed copy (mesh/simplify.h). With vertex clustering (the simplification this
+  // used before), coarse copies cost accuracy: clustered to 1.2k faces, the 22k-face mug of hard
+  // seed 11 rendered 10% smaller; metric CAD + depth causal AR on hard seeds 11-14 rose from
+  // 73.4 / 72.6 / 78.9 / 76.8 at 1500 faces to 79.4 / 75.0 / 82.8 / 78.5 with the full meshes.
   int max_render_faces = 30000;
+  // Emission renders every candidate into a roi_size (64) px crop: there the edge-collapsed
+  // copy of this many faces renders the same silhouette to a fraction of a pixel, for about half
+  // the time of a 7-15k face mesh.
+  int max_emission_faces = 3000;
   // After the first emission, the best `refine_top` rows are refined by `refine_iterations`
   // further matcher + solver passes (0 disables).
   int refine_top = 4;
@@ -149,18 +152,21 @@ class FrameEstimator {
 
   const OnboardedObject& object() const { return object_; }
   const FrameEstimatorOptions& options() const { return options_; }
-  // The mesh that emission renders: the object's own up to max_render_faces faces, else a
-  // vertex-clustered copy (also used for mode refinement and mask prediction).
+  // The mesh that mode refinement and mask prediction render: the object's own up to
+  // max_render_faces faces, else an edge-collapsed copy.
   const Mesh& render_mesh() const { return render_mesh_; }
+  // The mesh that emission renders (max_emission_faces).
+  const Mesh& emission_mesh() const { return emission_mesh_; }
 
  private:
   FrameEstimatorOptions options_;
   const OnboardedObject& object_;
   const TemplateBank& bank_;
   std::vector<Vec3> points_in_obj_, normals_in_obj_;
-  Mesh render_mesh_;  // SimplifyForRendering(object.mesh, options.max_render_faces)
-  bool render_mesh_closed_ =
-      false;  // IsClosedOutwardSurface(render_mesh_): emission skips back faces
+  Mesh render_mesh_;    // SimplifyForRendering(object.mesh, options.max_render_faces)
+  Mesh emission_mesh_;  // SimplifyForRendering(object.mesh, options.max_emission_faces)
+  // IsClosedOutwardSurface of each: its renders skip back faces.
+  bool render_mesh_closed_ = false, emission_mesh_closed_ = false;
   std::vector<int> slot_of_point_;
 };
 
