@@ -71,7 +71,11 @@ Linearization Evaluate(const Problem& problem, const Mat3& rotation, const Vec3&
     j.leftCols<3>() = -d_uv_d_p * q_hat;
     j.rightCols<3>() = d_uv_d_p;
     const double psi = w * HuberWeight(norm, problem.delta);
-    out.h.noalias() += psi * j.transpose() * j;
+    // Only the lower triangle: LDLT reads no other part of the normal matrix.
+    const Mat26 psi_j = psi * j;
+    for (int b = 0; b < 6; ++b) {
+      for (int a = b; a < 6; ++a) out.h(a, b) += psi_j(0, a) * j(0, b) + psi_j(1, a) * j(1, b);
+    }
     out.g.noalias() += psi * j.transpose() * r;
   }
   return out;
