@@ -716,10 +716,11 @@ RenderBuffers AllocateBuffers(int height, int width, const WantedOutputs& want) 
 // The attributes of `face` (of the item `s`) at pixel centre (u, v), z its depth there: object
 // coordinates, the normal (interpolated vertex normals, else the face's) and the shaded colour,
 // each only when asked for.
-inline void ShadePixel(const ItemSetup& s, const Eigen::Vector3i& face, const FaceShading& shading,
-                       double u, double v, double z, bool want_coords, bool want_normals,
-                       bool want_color, const RenderOptions& options, const Vec3& light,
-                       SurfaceAttributes* out) {
+[[gnu::always_inline]] inline void ShadePixel(const ItemSetup& s, const Eigen::Vector3i& face,
+                                              const FaceShading& shading, double u, double v,
+                                              double z, bool want_coords, bool want_normals,
+                                              bool want_color, const RenderOptions& options,
+                                              const Vec3& light, SurfaceAttributes* out) {
   const Mesh& mesh = *s.mesh;
   const double b1 = shading.bary1.At(u, v) * z;
   const double b2 = shading.bary2.At(u, v) * z;

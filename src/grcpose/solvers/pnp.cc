@@ -79,7 +79,10 @@ class PnpEstimator {
     const Vec3 p = cam_from_scaled * Vec3(x.x, x.y, x.z);
     const std::optional<Vec2> uv = camera_.Project(p);
     if (!uv.has_value()) return std::numeric_limits<double>::infinity();
-    return std::hypot(uv->x() - pixels_[i].x, uv->y() - pixels_[i].y);
+    // sqrt(dx^2 + dy^2), not std::hypot: reprojection errors are far from overflow, and hypot's
+    // care costs a tenth of the RANSAC.
+    const double dx = uv->x() - pixels_[i].x, dy = uv->y() - pixels_[i].y;
+    return std::sqrt(dx * dx + dy * dy);
   }
 
   // SQPnP on all inliers (globally optimal for its object-space cost), then Levenberg-Marquardt

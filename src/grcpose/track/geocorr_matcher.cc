@@ -86,6 +86,9 @@ GeoCorrMatcher::CandidatePairs GeoCorrMatcher::CollectPairs(const Sim3d& cam_fro
   const size_t num_points = points_in_obj_.size();
   const double inv_t = 1.0 / options_.appearance_temperature;
   const double window_px = options_.window * kappa_u_px_;
+  // Squared distances beyond this are outside the window for certain (the margin covers the
+  // rounding of the square and of the square root); the rest take the exact test below.
+  const double reject_sq_px = window_px * window_px * (1 + 1e-12);
   CandidatePairs out;
   out.row_begin.assign(num_points + 1, 0);
   out.point_depth_m.assign(num_points, 0.0);
@@ -108,7 +111,9 @@ GeoCorrMatcher::CandidatePairs GeoCorrMatcher::CollectPairs(const Sim3d& cam_fro
       for (int cx = gx - 1; cx <= gx + 1; ++cx) {
         if (cx < 0 || cx >= grid_w_) continue;
         for (const int j : grid_[static_cast<size_t>(cy) * grid_w_ + cx]) {
-          const double du_px = (obs.pixels[j] - *uv).norm();
+          const double du_sq_px = (obs.pixels[j] - *uv).squaredNorm();
+          if (du_sq_px > reject_sq_px) continue;
+          const double du_px = std::sqrt(du_sq_px);
           if (du_px > window_px) continue;
           double logit = affinity_(static_cast<Eigen::Index>(i), j) * inv_t -
                          options_.lambda_u * Huber(du_px / kappa_u_px_, options_.huber_delta);
