@@ -256,6 +256,30 @@ class FrameEstimatorTest : public ::testing::Test {
   TemplateBank bank_;
 };
 
+// Emission renders an edge-collapsed copy of at most max_emission_faces faces of a mesh with
+// vertex colours; a textured mesh keeps its texture (the render mesh). Mode refinement renders
+// the render mesh (the mesh itself up to max_render_faces).
+TEST_F(FrameEstimatorTest, EmissionRendersACopyWithinItsFaceBudget) {
+  FrameEstimatorOptions options;
+  options.max_emission_faces = 1000;
+  ASSERT_GT(object_.mesh.faces.size(), 1000u);
+  ASSERT_TRUE(object_.mesh.HasColors());  // the test box's blotches are vertex colours
+  const FrameEstimator estimator(options, object_, bank_);
+  EXPECT_LE(estimator.emission_mesh().faces.size(), 1000u);
+  EXPECT_GE(estimator.emission_mesh().faces.size(), 500u);
+  EXPECT_EQ(estimator.emission_mesh().vertex_colors.size(),
+            estimator.emission_mesh().vertices.size());
+  EXPECT_EQ(estimator.render_mesh().faces.size(), object_.mesh.faces.size());
+  OnboardedObject textured = object_;
+  textured.mesh.texture = cv::Mat(2, 2, CV_8UC3, cv::Scalar(40, 120, 200));
+  textured.mesh.vertex_uvs.assign(textured.mesh.vertices.size(), Eigen::Vector2f(0.5f, 0.5f));
+  const FrameEstimator kept(options, textured, bank_);
+  EXPECT_TRUE(kept.emission_mesh().HasTexture());
+  EXPECT_EQ(kept.emission_mesh().faces.size(), object_.mesh.faces.size());
+  options.max_emission_faces = 50;
+  EXPECT_FALSE(options.Validate().empty());
+}
+
 TEST_F(FrameEstimatorTest, FindsPoseWithMeasuredDepth) {
   const FrameInput frame =
       testing::RenderTestFrame(mesh_, TruePose(), testing::TestCamera(), 0, DepthKind::kMeasured);

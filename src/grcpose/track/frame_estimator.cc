@@ -86,7 +86,11 @@ FrameEstimator::FrameEstimator(const FrameEstimatorOptions& options, const Onboa
   points_in_obj_ = object.samples.points;
   render_mesh_ = SimplifyForRendering(object.mesh, options.max_render_faces);
   render_mesh_closed_ = IsClosedOutwardSurface(render_mesh_);
-  emission_mesh_ = SimplifyForRendering(object.mesh, options.max_emission_faces);
+  // A textured mesh keeps its texture: baked into the vertex colours of a few thousand faces,
+  // its detail would be lost to the colour term.
+  emission_mesh_ = object.mesh.HasTexture()
+                       ? render_mesh_
+                       : SimplifyForRendering(object.mesh, options.max_emission_faces);
   emission_mesh_closed_ = IsClosedOutwardSurface(emission_mesh_);
   normals_in_obj_ = object.samples.normals;
 }

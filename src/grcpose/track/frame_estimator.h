@@ -50,7 +50,8 @@ struct FrameEstimatorOptions {
   int max_render_faces = 30000;
   // Emission renders every candidate into a roi_size (64) px crop: there the edge-collapsed
   // copy of this many faces renders the same silhouette to a fraction of a pixel, for about half
-  // the time of a 7-15k face mesh.
+  // the time of a 7-15k face mesh. A textured mesh renders the render mesh instead (its texture
+  // would be baked into the copy's few vertex colours).
   int max_emission_faces = 3000;
   // After the first emission, the best `refine_top` rows are refined by `refine_iterations`
   // further matcher + solver passes (0 disables).
