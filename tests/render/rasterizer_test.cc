@@ -659,7 +659,8 @@ TEST(ResolveSurface, EqualsTheRenderAtEveryCoveredPixel) {
       EXPECT_EQ(differ, 0);
     }
   }
-  EXPECT_THROW(ResolveSurface({&blob, blob_pose, 1}, cam, {{10, 10, -1}}, attributes), InputError);
+  EXPECT_THROW(ResolveSurface({&blob, blob_pose, 1}, cam, {{10, 10, -1}}, attributes),
+               OptionsError);
 }
 
 TEST(Render, BackFaceCullingDropsFacesSeenFromBehind) {

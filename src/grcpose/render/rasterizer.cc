@@ -932,8 +932,8 @@ std::vector<SurfaceAttributes> ResolveSurface(const RenderItem& item, const Pinh
   for (size_t k = 0; k < pixels.size(); ++k) {
     const SurfacePixel& px = pixels[k];
     if (px.face < 0 || static_cast<size_t>(px.face) >= mesh.faces.size()) {
-      throw InputError("ResolveSurface",
-                       "face " + std::to_string(px.face) + " is not a face of the mesh");
+      throw OptionsError("ResolveSurface: face " + std::to_string(px.face) +
+                         " is not a face of the mesh");
     }
     const Eigen::Vector3i& face = mesh.faces[px.face];
     PixelPlane plane;

@@ -67,7 +67,7 @@ struct SurfacePixel {
 // (object coordinates, normals, colour: those requested in `outputs`), bit for bit, computed
 // for those pixels alone: a render of the mask and face ids, then this for the few pixels a
 // caller samples, costs less than resolving every covered pixel. Throws as Render does, and
-// InputError for a face index outside the mesh.
+// OptionsError for a face index outside the mesh.
 std::vector<SurfaceAttributes> ResolveSurface(const RenderItem& item, const PinholeCamera& camera,
                                               const std::vector<SurfacePixel>& pixels,
                                               unsigned outputs, const RenderOptions& options = {});
