@@ -129,21 +129,10 @@ EdgeCollapse::EdgeCollapse(const Mesh& mesh, const std::vector<Eigen::Vector3f>&
 // or index outside the vertices are dropped.
 void EdgeCollapse::Weld(const Mesh& mesh, const std::vector<Eigen::Vector3f>& colours) {
   const size_t n = mesh.vertices.size();
-  std::vector<int> order(n);
-  for (size_t i = 0; i < n; ++i) order[i] = static_cast<int>(i);
-  auto key = [&](int i) {
-    const Eigen::Vector3f& p = mesh.vertices[i];
-    return std::array<float, 3>{p.x(), p.y(), p.z()};
-  };
-  std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return key(x) < key(y); });
-  std::vector<int> representative(n);
-  for (size_t k = 0; k < n; ++k) {
-    const bool same = k > 0 && key(order[k]) == key(order[k - 1]);
-    representative[order[k]] = same ? representative[order[k - 1]] : order[k];
-  }
+  const std::vector<uint32_t> representative = mesh_internal::PositionIds(mesh);
   std::vector<int> welded(n, -1);
   for (size_t i = 0; i < n; ++i) {
-    const int r = representative[i];
+    const uint32_t r = representative[i];
     if (welded[r] < 0) {
       welded[r] = static_cast<int>(point_.size());
       Vec6 p = Vec6::Zero();
@@ -363,6 +352,9 @@ Mesh EdgeCollapse::Result(bool with_colours) const {
 
 Mesh DecimateByEdgeCollapse(const Mesh& mesh, int max_faces) {
   if (mesh.vertices.empty() || mesh.faces.empty()) return {};
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    if (!v.allFinite()) return {};
+  }
   const std::vector<Eigen::Vector3f> colours = mesh_internal::VertexColours(mesh);
   EdgeCollapse collapse(mesh, colours);
   collapse.Run(std::max(1, max_faces));

@@ -111,13 +111,10 @@ Eigen::AlignedBox3d MeshBoundingBox(const Mesh& mesh) {
   return box;
 }
 
-bool IsClosedOutwardSurface(const Mesh& mesh) {
+namespace mesh_internal {
+
+std::vector<uint32_t> PositionIds(const Mesh& mesh) {
   const size_t nv = mesh.vertices.size();
-  if (mesh.faces.empty() || nv > UINT32_MAX) return false;
-  for (const Eigen::Vector3f& v : mesh.vertices) {
-    if (!v.allFinite()) return false;
-  }
-  // Position identity: vertices with equal coordinates share the id of the first in sort order.
   std::vector<uint32_t> order(nv);
   for (size_t i = 0; i < nv; ++i) order[i] = static_cast<uint32_t>(i);
   const auto position_less = [&](uint32_t a, uint32_t b) {
@@ -134,6 +131,18 @@ bool IsClosedOutwardSurface(const Mesh& mesh) {
     const bool same = k > 0 && mesh.vertices[order[k]] == mesh.vertices[order[k - 1]];
     position_id[order[k]] = same ? position_id[order[k - 1]] : order[k];
   }
+  return position_id;
+}
+
+}  // namespace mesh_internal
+
+bool IsClosedOutwardSurface(const Mesh& mesh) {
+  const size_t nv = mesh.vertices.size();
+  if (mesh.faces.empty() || nv > UINT32_MAX) return false;
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    if (!v.allFinite()) return false;
+  }
+  const std::vector<uint32_t> position_id = mesh_internal::PositionIds(mesh);
   std::vector<uint64_t> directed_edges;
   directed_edges.reserve(3 * mesh.faces.size());
   double six_volume = 0;

@@ -2,6 +2,7 @@
 
 // Helpers shared by the mesh module's translation units; not part of the public API.
 
+#include <cstdint>
 #include <filesystem>
 #include <string_view>
 #include <vector>
@@ -34,6 +35,10 @@ cv::Mat DecodeTextureBytes(std::string_view bytes, const std::filesystem::path& 
 // [0, 1) wraps (repeat), neighbours clamp at the image border. Accepts 8-bit 1, 3 or 4 channels
 // (BGR order).
 Vec3 SampleTextureRgb(const cv::Mat& texture, const Eigen::Vector2f& uv);
+// Position identity: for each vertex, the smallest index of a vertex with the same coordinates
+// (texture seams and per-face vertices split one surface point into several). The vertices must
+// be finite.
+std::vector<uint32_t> PositionIds(const Mesh& mesh);
 // Vertex colours (RGB in [0, 1]): the mesh's own, else its texture sampled at each vertex's uv,
 // else none (empty).
 std::vector<Eigen::Vector3f> VertexColours(const Mesh& mesh);

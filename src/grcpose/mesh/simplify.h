@@ -24,7 +24,8 @@ Mesh ClusterVertices(const Mesh& mesh, double cell, const Vec3& grid_origin = Ve
 // is baked into vertex colours first, UVs dropped; vertex normals are recomputed. A colour
 // difference of 1 weighs as 5% of the mesh's extent, so colour patterns on flat faces survive.
 // Deterministic (ties by vertex index). Faces with an index out of range are ignored; a mesh of
-// tiny closed parts may keep more than max_faces faces.
+// tiny closed parts may keep more than max_faces faces; one with a non-finite vertex gives an
+// empty mesh.
 Mesh DecimateByEdgeCollapse(const Mesh& mesh, int max_faces);
 
 // The mesh itself when it has at most `max_faces` faces, else DecimateByEdgeCollapse (the mesh

@@ -168,35 +168,37 @@ std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
   const RenderBuffers buffers =
       Render({item}, roi_camera, kRenderMask | kRenderFaceId, render_options);
 
-  Correspondences set;
-  // A render pixel centre lies half a render pixel inside the rendered boundary, i.e. at SDF
-  // -0.5 (crop_w / out_w) frame px when the pose is right.
-  if (!frame.sdf_px.empty()) {
-    const std::vector<SurfacePixel> contour = ContourPixels(buffers, options.max_contour_points);
-    const std::vector<SurfaceAttributes> at =
-        ResolveSurface(item, roi_camera, contour, kRenderObjectCoords, render_options);
-    const double target_px = -0.5 * crop_w / out_w;
-    for (const SurfaceAttributes& a : at) {
-      set.contour.push_back(
-          {Vec3(a.point_in_obj[0], a.point_in_obj[1], a.point_in_obj[2]), target_px});
-    }
-  }
+  // Contour pixels first (when the silhouette term is active), then the surface grid; their
+  // attributes are resolved in one pass.
+  std::vector<SurfacePixel> pixels;
+  if (!frame.sdf_px.empty()) pixels = ContourPixels(buffers, options.max_contour_points);
+  const size_t num_contour = pixels.size();
   const int covered = cv::countNonZero(buffers.mask);
   const int stride =
       std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(covered) /
                                                        std::max(1, options.max_surface_points)))));
-  std::vector<SurfacePixel> grid;
   for (int y = stride / 2; y < out_h; y += stride) {
     for (int x = stride / 2; x < out_w; x += stride) {
-      if (buffers.mask.at<uint8_t>(y, x)) grid.push_back({x, y, buffers.face_id.at<int32_t>(y, x)});
+      if (buffers.mask.at<uint8_t>(y, x))
+        pixels.push_back({x, y, buffers.face_id.at<int32_t>(y, x)});
     }
   }
-  const unsigned surface_outputs =
+  const unsigned outputs =
       kRenderObjectCoords | kRenderNormals | (builder.active->rgb ? unsigned{kRenderColor} : 0u);
   const std::vector<SurfaceAttributes> at =
-      ResolveSurface(item, roi_camera, grid, surface_outputs, render_options);
+      ResolveSurface(item, roi_camera, pixels, outputs, render_options);
+
+  Correspondences set;
+  // A render pixel centre lies half a render pixel inside the rendered boundary, i.e. at SDF
+  // -0.5 (crop_w / out_w) frame px when the pose is right.
+  const double target_px = -0.5 * crop_w / out_w;
+  for (size_t k = 0; k < num_contour; ++k) {
+    const cv::Vec3f& p = at[k].point_in_obj;
+    set.contour.push_back({Vec3(p[0], p[1], p[2]), target_px});
+  }
   const Mat3 obj_from_cam_rotation = cam_from_obj.rotation.transpose();
-  for (const SurfaceAttributes& a : at) {
+  for (size_t k = num_contour; k < at.size(); ++k) {
+    const SurfaceAttributes& a = at[k];
     const cv::Vec3f& p = a.point_in_obj;
     const cv::Vec3f& n = a.normal_in_cam;
     refine_detail::SurfacePoint sp;
