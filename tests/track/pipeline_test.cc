@@ -121,6 +121,46 @@ TEST(GeoCorrMatcher, GeometricBiasSeparatesIdenticalAppearance) {
   EXPECT_GT(CorrectFraction(p, matcher.Match(truth)), 0.6);
 }
 
+TEST(GeoCorrMatcher, MemoryTokensAreExpectedSceneDescriptorsAndOptional) {
+  Rng rng(testing::TestSeed());
+  const Sim3d truth = TruePose();
+  const MatcherProblem p = MakeMatcherProblem(rng, truth);
+  GeoCorrMatcher matcher(MatcherOptions{}, p.points, p.normals, p.descriptors);
+  matcher.SetFrame(p.obs, 0.1);
+  std::vector<int> slots(p.points.size(), -1);
+  for (size_t i = 0; i < slots.size(); i += 2) slots[i] = static_cast<int>(i / 2);
+  matcher.SetMemorySlots(slots);
+  const SoftCorrespondences with = matcher.Match(truth);
+  ASSERT_GT(with.size(), 10u);
+  ASSERT_EQ(with.token_descriptors.rows(), static_cast<Eigen::Index>(with.token_slot.size()));
+  ASSERT_EQ(with.token_weight.size(), with.token_slot.size());
+  // At the true pose each slotted point's mass sits on its own sample, so its token is that
+  // sample's descriptor.
+  int near = 0, tokens = 0;
+  for (size_t k = 0, t = 0; k < with.size(); ++k) {
+    const int i = with.point_index[k];
+    if (slots[i] < 0) continue;
+    ASSERT_LT(t, with.token_slot.size());
+    EXPECT_EQ(with.token_slot[t], slots[i]);
+    EXPECT_EQ(with.token_weight[t], with.weight[k]);
+    const int j = p.sample_of_point[i];
+    const Eigen::VectorXf token = with.token_descriptors.row(static_cast<Eigen::Index>(t));
+    if (j >= 0 && token.normalized().dot(p.obs.descriptors.row(j)) > 0.95f) ++near;
+    ++tokens;
+    ++t;
+  }
+  EXPECT_EQ(tokens, static_cast<int>(with.token_slot.size()));
+  EXPECT_GT(near, 0.9 * tokens);
+  // Without tokens the correspondences are the same, bit for bit.
+  const SoftCorrespondences without = matcher.Match(truth, /*with_tokens=*/false);
+  EXPECT_TRUE(without.token_slot.empty());
+  EXPECT_EQ(without.token_descriptors.rows(), 0);
+  EXPECT_EQ(without.point_index, with.point_index);
+  EXPECT_EQ(without.weight, with.weight);
+  EXPECT_EQ(without.u_bar, with.u_bar);
+  EXPECT_EQ(without.match_mass, with.match_mass);
+}
+
 TEST(FghSolver, RecoversPoseFromExactSoftCorrespondences) {
   Rng rng(testing::TestSeed());
   const Sim3d truth = TruePose();

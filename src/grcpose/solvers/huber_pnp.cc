@@ -33,6 +33,26 @@ struct Linearization {
   int usable = 0;
 };
 
+// Adds psi J^T J (lower triangle only: LDLT reads no other part) and psi J^T r for the two
+// Jacobian rows j0, j1 (j0[4] = j1[3] = 0), with psi_j = psi j.
+inline void AccumulateNormalEquations(const Vec6& psi_j0, const Vec6& psi_j1, const Vec6& j0,
+                                      const Vec6& j1, const Vec2& r, Linearization& out) {
+  for (int col = 0; col < 6; ++col) {
+    for (int row = col; row < 6; ++row) {
+      double v;
+      if (row == 4 || col == 4) {
+        v = psi_j1[row] * j1[col];
+      } else if (row == 3 || col == 3) {
+        v = psi_j0[row] * j0[col];
+      } else {
+        v = psi_j0[row] * j0[col] + psi_j1[row] * j1[col];
+      }
+      out.h(row, col) += v;
+    }
+  }
+  out.g += psi_j0 * r.x() + psi_j1 * r.y();
+}
+
 // Cost sum_i w_i rho(min(||r_i||, cap)) and, if requested, the IRLS normal equations with
 // psi_i = w_i HuberWeight(||r_i||) and J_i = d pi/dp * [-[q_i]x, I], q_i = s R x_i, for the
 // perturbation R <- Exp(omega) R, t <- t + dt.
@@ -62,21 +82,14 @@ Linearization Evaluate(const Problem& problem, const Mat3& rotation, const Vec3&
     out.usable_weight += w;
     ++out.usable;
     if (!with_jacobian) continue;
-    Eigen::Matrix<double, 2, 3> d_uv_d_p;
-    d_uv_d_p << cam.fx * inv_z, 0, -cam.fx * p.x() * inv_z * inv_z, 0, cam.fy * inv_z,
-        -cam.fy * p.y() * inv_z * inv_z;
-    Mat3 q_hat;
-    q_hat << 0, -q.z(), q.y(), q.z(), 0, -q.x(), -q.y(), q.x(), 0;
-    Mat26 j;
-    j.leftCols<3>() = -d_uv_d_p * q_hat;
-    j.rightCols<3>() = d_uv_d_p;
+    // d pi / dp = [[a, 0, c], [0, b, e]]; J = d pi/dp [-[q]x, I] written out (its zeros are
+    // exact, so the sums below skip them).
+    const double a = cam.fx * inv_z, c = -cam.fx * p.x() * inv_z * inv_z;
+    const double b = cam.fy * inv_z, e = -cam.fy * p.y() * inv_z * inv_z;
+    const Vec6 j0(c * q.y(), a * q.z() - c * q.x(), -(a * q.y()), a, 0, c);
+    const Vec6 j1(e * q.y() - b * q.z(), -(e * q.x()), b * q.x(), 0, b, e);
     const double psi = w * HuberWeight(norm, problem.delta);
-    // Only the lower triangle: LDLT reads no other part of the normal matrix.
-    const Mat26 psi_j = psi * j;
-    for (int b = 0; b < 6; ++b) {
-      for (int a = b; a < 6; ++a) out.h(a, b) += psi_j(0, a) * j(0, b) + psi_j(1, a) * j(1, b);
-    }
-    out.g.noalias() += psi * j.transpose() * r;
+    AccumulateNormalEquations(psi * j0, psi * j1, j0, j1, r, out);
   }
   return out;
 }

@@ -389,7 +389,7 @@ void RefineRow(const FrameContext& ctx, Row& row) {
   Sim3d pose = row.candidate.cam_from_obj;
   bool moved = false;
   for (int it = 0; it < ctx.options.refine_iterations; ++it) {
-    const SoftCorrespondences corr = ctx.matcher.Match(pose);
+    const SoftCorrespondences corr = ctx.matcher.Match(pose, /*with_tokens=*/false);
     const FghSolveResult solved =
         SolveFgh(corr, ctx.points_in_obj, ctx.obs.camera, pose, ctx.diameter_m, ctx.solver);
     const std::optional<SolvedCandidate>& next = solved.sim ? solved.sim : solved.proj;

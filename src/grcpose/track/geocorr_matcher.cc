@@ -12,6 +12,14 @@ double Huber(double r, double delta) {
   return a <= delta ? 0.5 * a * a : delta * (a - 0.5 * delta);
 }
 
+// Distance from coordinate v to grid cell `cell` of side `cell_px` along one axis (0 inside),
+// less a margin for samples that the cell index rounded into the cell.
+double OutsideCell(double v, int cell, double cell_px) {
+  const double margin = 1e-9 * cell_px;
+  const double lo = cell * cell_px - margin, hi = (cell + 1) * cell_px + margin;
+  return v < lo ? lo - v : (v > hi ? v - hi : 0.0);
+}
+
 }  // namespace
 
 std::string MatcherOptions::Validate() const {
@@ -60,6 +68,7 @@ void GeoCorrMatcher::SetFrame(const Observation& observation, double metric_diam
     affinity_ =
         Eigen::MatrixXf::Zero(queries.rows(), static_cast<Eigen::Index>(observation.size()));
   }
+  scene_descriptors_ = observation.descriptors;
   best_similarity_.assign(static_cast<size_t>(affinity_.rows()), 0.0);
   for (Eigen::Index i = 0; i < affinity_.rows(); ++i) {
     if (affinity_.cols() > 0) best_similarity_[i] = affinity_.row(i).maxCoeff();
@@ -108,8 +117,12 @@ GeoCorrMatcher::CandidatePairs GeoCorrMatcher::CollectPairs(const Sim3d& cam_fro
     const int gx = static_cast<int>(uv->x() / cell_px_), gy = static_cast<int>(uv->y() / cell_px_);
     for (int cy = gy - 1; cy <= gy + 1; ++cy) {
       if (cy < 0 || cy >= grid_h_) continue;
+      const double dy_px = OutsideCell(uv->y(), cy, cell_px_);
       for (int cx = gx - 1; cx <= gx + 1; ++cx) {
         if (cx < 0 || cx >= grid_w_) continue;
+        // A corner cell whose nearest point lies beyond the window holds no valid pair.
+        const double dx_px = OutsideCell(uv->x(), cx, cell_px_);
+        if (dx_px * dx_px + dy_px * dy_px > reject_sq_px) continue;
         for (const int j : grid_[static_cast<size_t>(cy) * grid_w_ + cx]) {
           const double du_sq_px = (obs.pixels[j] - *uv).squaredNorm();
           if (du_sq_px > reject_sq_px) continue;
@@ -171,8 +184,8 @@ GeoCorrMatcher::DualSoftmax GeoCorrMatcher::ComputeDualSoftmax(const CandidatePa
 
 // Per object point with mass: u_bar, p_bar, the weight w_i of eq. 4 and its memory token; the
 // frame-level mass, entropy, similarity and duplicate counts.
-SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in,
-                                              const DualSoftmax& softmax) const {
+SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in, const DualSoftmax& softmax,
+                                              bool with_tokens) const {
   const Observation& obs = *observation_;
   const std::vector<PairLogit>& pairs = in.pairs;
   const std::vector<double>& c_pair = softmax.c_pair;
@@ -181,9 +194,10 @@ SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in,
   out.num_visible_points = in.num_visible_points;
   out.num_pairs = static_cast<int>(pairs.size());
   std::vector<int> argmax_count(obs.size(), 0);
-  const bool want_tokens = slot_of_point_.size() == num_points;
-  std::vector<Eigen::VectorXf> tokens;
-  const Eigen::Index dim = obs.descriptors.cols();
+  const bool want_tokens = with_tokens && slot_of_point_.size() == num_points &&
+                           scene_descriptors_.cols() > 0 &&
+                           scene_descriptors_.rows() == static_cast<Eigen::Index>(obs.size());
+  std::vector<int> token_points;
   double entropy_sum = 0, mass_sum = 0, sim_sum = 0, sim_weight = 0;
   for (size_t i = 0; i < num_points; ++i) {
     const int b = in.row_begin[i], e = in.row_begin[i + 1];
@@ -225,22 +239,13 @@ SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in,
     out.has_point.push_back(has_point ? 1 : 0);
     out.row_mass.push_back(mass);
     out.weight.push_back(spread.matchability * mass * spread.mean_inv_var);
-    if (want_tokens && slot_of_point_[i] >= 0 && dim > 0) {
-      Eigen::VectorXf f = Eigen::VectorXf::Zero(dim);
-      for (int k = b; k < e; ++k) {
-        f += static_cast<float>(c_pair[k] / mass) * obs.descriptors.row(pairs[k].j).transpose();
-      }
-      tokens.push_back(std::move(f));
+    if (want_tokens && slot_of_point_[i] >= 0) {
+      token_points.push_back(static_cast<int>(i));
       out.token_slot.push_back(slot_of_point_[i]);
       out.token_weight.push_back(out.weight.back());
     }
   }
-  if (!tokens.empty()) {
-    out.token_descriptors.resize(static_cast<Eigen::Index>(tokens.size()), dim);
-    for (size_t k = 0; k < tokens.size(); ++k) {
-      out.token_descriptors.row(static_cast<Eigen::Index>(k)) = tokens[k].transpose();
-    }
-  }
+  FillTokens(in, softmax, token_points, out);
   if (out.num_visible_points > 0) out.match_mass = mass_sum / out.num_visible_points;
   if (!out.point_index.empty()) out.match_entropy = entropy_sum / out.point_index.size();
   if (sim_weight > 0) out.mean_similarity = sim_sum / sim_weight;
@@ -248,6 +253,26 @@ SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in,
     if (c > 1) out.num_duplicate_assignments += c - 1;
   }
   return out;
+}
+
+// The memory token of each listed point: its expected scene descriptor sum_j C_ij f_j / sum_j
+// C_ij, one row of out.token_descriptors per point.
+void GeoCorrMatcher::FillTokens(const CandidatePairs& in, const DualSoftmax& softmax,
+                                const std::vector<int>& token_points,
+                                SoftCorrespondences& out) const {
+  if (token_points.empty()) return;
+  out.token_descriptors.setZero(static_cast<Eigen::Index>(token_points.size()),
+                                scene_descriptors_.cols());
+  for (size_t t = 0; t < token_points.size(); ++t) {
+    const size_t i = static_cast<size_t>(token_points[t]);
+    const int b = in.row_begin[i], e = in.row_begin[i + 1];
+    double mass = 0;
+    for (int k = b; k < e; ++k) mass += softmax.c_pair[k];
+    auto token = out.token_descriptors.row(static_cast<Eigen::Index>(t));
+    for (int k = b; k < e; ++k) {
+      token += static_cast<float>(softmax.c_pair[k] / mass) * scene_descriptors_.row(in.pairs[k].j);
+    }
+  }
 }
 
 // Spread of object point i's assignment: 2D spread converted to metres at the point's depth,
@@ -291,7 +316,7 @@ GeoCorrMatcher::PointSpread GeoCorrMatcher::Spread(const CandidatePairs& in,
 }
 
 // Algorithm 1 lines 5-6: pairs with logits L, dual softmax C, GeoCorr aggregation.
-SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
+SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj, bool with_tokens) const {
   if (observation_ == nullptr || observation_->size() == 0) return {};
   const CandidatePairs pairs = CollectPairs(cam_from_obj);
   if (pairs.pairs.empty()) {
@@ -299,7 +324,7 @@ SoftCorrespondences GeoCorrMatcher::Match(const Sim3d& cam_from_obj) const {
     out.num_visible_points = pairs.num_visible_points;
     return out;
   }
-  return Aggregate(pairs, ComputeDualSoftmax(pairs));
+  return Aggregate(pairs, ComputeDualSoftmax(pairs), with_tokens);
 }
 
 }  // namespace grcpose

@@ -71,7 +71,10 @@ class GeoCorrMatcher {
   void SetFrame(const Observation& observation, double metric_diameter_m,
                 const Eigen::MatrixXf& memory = {});
 
-  SoftCorrespondences Match(const Sim3d& cam_from_obj) const;
+  // Soft correspondences of the candidate pose; the surface-memory tokens only when
+  // `with_tokens` (and memory slots are set): a caller that only solves from the matches skips
+  // them.
+  SoftCorrespondences Match(const Sim3d& cam_from_obj, bool with_tokens = true) const;
 
   // slot_of_point[i] = memory slot of object point i, or -1 (N_o entries); empty = no tokens.
   void SetMemorySlots(std::vector<int> slot_of_point) { slot_of_point_ = std::move(slot_of_point); }
@@ -112,7 +115,10 @@ class GeoCorrMatcher {
 
   CandidatePairs CollectPairs(const Sim3d& cam_from_obj) const;
   DualSoftmax ComputeDualSoftmax(const CandidatePairs& in) const;
-  SoftCorrespondences Aggregate(const CandidatePairs& in, const DualSoftmax& softmax) const;
+  SoftCorrespondences Aggregate(const CandidatePairs& in, const DualSoftmax& softmax,
+                                bool with_tokens) const;
+  void FillTokens(const CandidatePairs& in, const DualSoftmax& softmax,
+                  const std::vector<int>& token_points, SoftCorrespondences& out) const;
   PointSpread Spread(const CandidatePairs& in, const DualSoftmax& softmax, size_t i,
                      const PointMass& m) const;
 
@@ -122,6 +128,8 @@ class GeoCorrMatcher {
   const Eigen::MatrixXf& point_descriptors_;
   const Observation* observation_ = nullptr;
   Eigen::MatrixXf affinity_;
+  // The frame's scene descriptors A, one contiguous row per sample (the tokens read rows).
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> scene_descriptors_;
   std::vector<double> best_similarity_;
   double kappa_u_px_ = 1.0, kappa_d_m_ = 1.0;
   bool use_depth_ = false;
