@@ -164,6 +164,7 @@ expect_error "object-diameter" "$W/x.csv" -- track --dataset "$D" --scene 0 --de
 expect_error "refine" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-iters -1 --out "$W/x.csv"
 expect_error "refine" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-candidates -2 --out "$W/x.csv"
 expect_error "refine_modes" "$W/x.csv" -- track --dataset "$D" --scene 0 --refine-modes -1 --out "$W/x.csv"
+expect_error "num_views" "$W/x.csv" -- track --dataset "$D" --scene 0 --mode-views-count 0 --out "$W/x.csv"
 expect_error "lifted_edge_jump_factor" "$W/x.csv" -- track --dataset "$D" --scene 0 --jump-lifted-factor 0.5 --out "$W/x.csv"
 printf 'scene_id,im_id,obj_id,score,R,t,time\n0,0,1,1,1 0 0 0 1 0 0 0,0 0 500,0.1\n' > "$W/bad.csv"
 expect_error "line 2" "$W/bad.json" -- eval --dataset "$D" --results "$W/bad.csv" --json "$W/bad.json"

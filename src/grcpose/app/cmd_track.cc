@@ -226,6 +226,13 @@ void AddRefineOptions(CLI::App* cmd, TrackJobOptions& options, TrackChoices& cho
   cmd->add_option("--refine-modes-rgb", options.tracker.frame.refine_modes_without_depth,
                   "Refine the leading modes also without depth (RGB only: silhouette and colour)")
       ->capture_default_str();
+  cmd->add_option("--mode-views", options.tracker.frame.mode_refine_views,
+                  "Mode refinement reads contour and surface points from sparse views of the "
+                  "mesh, rendered once each, instead of rendering in its loop (true/false)")
+      ->capture_default_str();
+  cmd->add_option("--mode-views-count", options.tracker.frame.mode_views.num_views,
+                  "Directions of those sparse views (Fibonacci sphere)")
+      ->capture_default_str();
   cmd->add_option("--refine-prior-mode", options.tracker.frame.refine_prior_mode,
                   "Refine H_prop's leading pose (the track's MAP moved by dG) as one more mode "
                   "(true/false)")

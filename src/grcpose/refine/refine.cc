@@ -8,6 +8,7 @@
 
 #include "grcpose/core/error.h"
 #include "grcpose/refine/refine_terms.h"
+#include "grcpose/refine/viewpoint_model.h"
 #include "grcpose/render/rasterizer.h"
 
 namespace grcpose {
@@ -100,10 +101,6 @@ FrameData PrepareFrame(const RefineInput& input, const ActiveTerms& active, cons
   return PrepareFrameOver(input, active, RefineRegion(box, input.camera));
 }
 
-namespace {
-
-// Silhouette contour pixels of the render (mask pixels with a background 4-neighbour or on the
-// render's edge), subsampled to at most max_points in scan order.
 std::vector<SurfacePixel> ContourPixels(const RenderBuffers& buffers, int max_points) {
   std::vector<SurfacePixel> contour;
   const cv::Mat& mask = buffers.mask;
@@ -125,6 +122,21 @@ std::vector<SurfacePixel> ContourPixels(const RenderBuffers& buffers, int max_po
   return kept;
 }
 
+void AppendGridPixels(const RenderBuffers& buffers, int max_points,
+                      std::vector<SurfacePixel>* pixels) {
+  const int covered = cv::countNonZero(buffers.mask);
+  const int stride = std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(covered) /
+                                                                      std::max(1, max_points)))));
+  for (int y = stride / 2; y < buffers.mask.rows; y += stride) {
+    for (int x = stride / 2; x < buffers.mask.cols; x += stride) {
+      if (buffers.mask.at<uint8_t>(y, x))
+        pixels->push_back({x, y, buffers.face_id.at<int32_t>(y, x)});
+    }
+  }
+}
+
+namespace {
+
 // Fills the measurement of one surface point at `cam_from_obj` (the pose of the render).
 void Associate(const FrameData& frame, const Sim3d& cam_from_obj, const RefineOptions& options,
                refine_detail::SurfacePoint* sp) {
@@ -144,6 +156,39 @@ void Associate(const FrameData& frame, const Sim3d& cam_from_obj, const RefineOp
   }
 }
 
+// The correspondence set of the sparse view nearest cam_from_obj: no render.
+std::optional<Correspondences> SetFromView(const SetBuilder& builder, const FrameData& frame,
+                                           const Sim3d& cam_from_obj) {
+  const SparseViewpointModel& views = *builder.input->views;
+  const SparseView& view = views.ViewFor(cam_from_obj);
+  Correspondences set;
+  if (!frame.sdf_px.empty()) {
+    // The view's contour points lie half a view pixel inside its silhouette: that half pixel in
+    // frame pixels at the object's depth.
+    const double z = (cam_from_obj * views.centre_in_obj()).z();
+    if (!(z > 0)) return std::nullopt;
+    const double target_px = -0.5 * view.pixel_size_obj * cam_from_obj.scale * frame.camera.fx / z;
+    for (const Vec3& p : view.contour_in_obj) set.contour.push_back({p, target_px});
+  }
+  for (size_t k = 0; k < view.surface_in_obj.size(); ++k) {
+    refine_detail::SurfacePoint sp;
+    sp.point_in_obj = view.surface_in_obj[k];
+    sp.normal_in_obj = view.surface_normal_in_obj[k];
+    if (builder.active->rgb) {
+      const cv::Vec3b& c = view.surface_bgr[k];
+      sp.has_color = true;
+      sp.model_chroma = refine_detail::Chromaticity(c[0], c[1], c[2]);
+    }
+    Associate(frame, cam_from_obj, *builder.options, &sp);
+    if (!sp.has_depth && !sp.has_color) continue;
+    set.num_depth += sp.has_depth;
+    set.num_color += sp.has_color;
+    set.surface.push_back(sp);
+  }
+  if (set.contour.empty() && set.surface.empty()) return std::nullopt;
+  return set;
+}
+
 }  // namespace
 
 std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
@@ -153,6 +198,7 @@ std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
   const std::optional<cv::Rect2d> box =
       ProjectedBox(builder.corners_in_obj, cam_from_obj, frame.camera);
   if (!box || box->width < 1 || box->height < 1) return std::nullopt;
+  if (builder.input->views) return SetFromView(builder, frame, cam_from_obj);
   const double pad = 2 + 0.05 * std::max(box->width, box->height);
   const double crop_w = box->width + 2 * pad, crop_h = box->height + 2 * pad;
   const double shrink = std::max(1.0, std::max(crop_w, crop_h) / options.max_render_px);
@@ -173,16 +219,7 @@ std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
   std::vector<SurfacePixel> pixels;
   if (!frame.sdf_px.empty()) pixels = ContourPixels(buffers, options.max_contour_points);
   const size_t num_contour = pixels.size();
-  const int covered = cv::countNonZero(buffers.mask);
-  const int stride =
-      std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(covered) /
-                                                       std::max(1, options.max_surface_points)))));
-  for (int y = stride / 2; y < out_h; y += stride) {
-    for (int x = stride / 2; x < out_w; x += stride) {
-      if (buffers.mask.at<uint8_t>(y, x))
-        pixels.push_back({x, y, buffers.face_id.at<int32_t>(y, x)});
-    }
-  }
+  AppendGridPixels(buffers, options.max_surface_points, &pixels);
   const unsigned outputs =
       kRenderObjectCoords | kRenderNormals | (builder.active->rgb ? unsigned{kRenderColor} : 0u);
   const std::vector<SurfaceAttributes> at =

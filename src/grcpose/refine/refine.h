@@ -20,6 +20,8 @@
 
 namespace grcpose {
 
+class SparseViewpointModel;
+
 // One frame's measurements; nothing is copied, the images must outlive the call.
 struct RefineInput {
   PinholeCamera camera;
@@ -30,6 +32,9 @@ struct RefineInput {
   cv::Mat depth;  // CV_32F metres, measured depth only, 0 = no reading (empty: no depth terms)
   cv::Mat bgr;    // CV_8UC3 (colour term; used only with a mesh that has appearance)
   const Mesh* mesh = nullptr;  // object mesh in the object frame
+  // Optional sparse viewpoint model of `mesh` (viewpoint_model.h): the correspondence sets then
+  // come from its nearest view instead of a render at each outer iteration.
+  const SparseViewpointModel* views = nullptr;
   // Prediction from the previous frame's motion edge, for l_temp (optional).
   std::optional<Sim3d> cam_from_obj_temporal;
 };

@@ -25,6 +25,7 @@
 #include "grcpose/geometry/camera.h"
 #include "grcpose/geometry/sim3.h"
 #include "grcpose/refine/refine.h"
+#include "grcpose/render/rasterizer.h"
 
 namespace grcpose::refine_detail {
 
@@ -166,9 +167,17 @@ std::array<Vec3, 8> BoxCorners(const Mesh& mesh);
 std::optional<cv::Rect2d> ProjectedBox(const std::array<Vec3, 8>& corners_in_obj,
                                        const Sim3d& cam_from_obj, const PinholeCamera& camera);
 
+// Silhouette contour pixels of a render (mask pixels with a background 4-neighbour or on the
+// render's edge), subsampled to at most max_points in scan order.
+std::vector<SurfacePixel> ContourPixels(const RenderBuffers& buffers, int max_points);
+// Appends the covered pixels of a regular grid over the render, spaced for about max_points.
+void AppendGridPixels(const RenderBuffers& buffers, int max_points,
+                      std::vector<SurfacePixel>* pixels);
+
 // One ROI render at cam_from_obj (longer side at most max_render_px) -> silhouette contour
 // points (mask pixels with a background 4-neighbour) and a grid of surface points, each
-// associated with the measurements at its projection. nullopt when nothing is usable.
+// associated with the measurements at its projection. With RefineInput::views the points are
+// the nearest sparse view's instead, and nothing is rendered. nullopt when nothing is usable.
 std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
                                                     const FrameData& frame,
                                                     const Sim3d& cam_from_obj);

@@ -73,6 +73,7 @@ std::string FrameEstimatorOptions::Validate() const {
   if (refine_modes < 0 || refine_modes_predicted < 0)
     return "refine_modes and refine_modes_predicted must be >= 0";
   if (std::string e = mode_refine.Validate(); !e.empty()) return "mode_refine: " + e;
+  if (std::string e = mode_views.Validate(); !e.empty()) return "mode_views: " + e;
   if (refine_top < 0 || refine_iterations < 0)
     return "refine_top and refine_iterations must be >= 0";
   if (!(nms_rotation_rad >= 0) || !(nms_translation_rel >= 0)) return "NMS thresholds must be >= 0";
@@ -93,6 +94,13 @@ FrameEstimator::FrameEstimator(const FrameEstimatorOptions& options, const Onboa
                        : SimplifyForRendering(object.mesh, options.max_emission_faces);
   emission_mesh_closed_ = IsClosedOutwardSurface(emission_mesh_);
   normals_in_obj_ = object.samples.normals;
+  if (options.mode_refine_views && !emission_mesh_.faces.empty()) {
+    SparseViewpointOptions views = options.mode_views;
+    views.closed_surface = emission_mesh_closed_;
+    views.max_contour_points = options.mode_refine.max_contour_points;
+    views.max_surface_points = options.mode_refine.max_surface_points;
+    mode_views_ = std::make_shared<const SparseViewpointModel>(emission_mesh_, views);
+  }
 }
 
 namespace {
@@ -121,6 +129,7 @@ struct FrameContext {
   const FrameInput& frame;
   const Mesh& render_mesh;
   bool render_mesh_closed = false;
+  const SparseViewpointModel* mode_views = nullptr;
   const std::vector<Vec3>& points_in_obj;
   const Observation& obs;
   const GeoCorrMatcher& matcher;
@@ -459,6 +468,7 @@ void RefineModes(const FrameContext& ctx, int num_modes, const std::vector<int>&
   if (measured) in.depth = ctx.frame.depth;
   in.bgr = ctx.frame.bgr;
   in.mesh = &ctx.render_mesh;
+  in.views = ctx.mode_views;
   RefineOptions ro = ctx.options.mode_refine;
   ro.estimate_scale = ctx.estimate_scale;
   ro.closed_surface = ctx.render_mesh_closed;
@@ -611,8 +621,9 @@ FrameEstimate FrameEstimator::Estimate(const FrameInput& frame, const DenseDescr
     matcher.SetMemorySlots(slot_of_point_);
     scorer.SetFrame(frame, obs, diameter);
   });
-  FrameContext ctx{options_, frame,   render_mesh_, render_mesh_closed_, points_in_obj_,
-                   obs,      matcher, scorer,       options_.solver};
+  FrameContext ctx{
+      options_, frame,   render_mesh_, render_mesh_closed_, mode_views_.get(), points_in_obj_,
+      obs,      matcher, scorer,       options_.solver};
   ctx.solver.estimate_scale = estimate_scale;
   ctx.object_diameter_m = object_.diameter_m;
   ctx.diameter_m = diameter;

@@ -10,6 +10,7 @@
 #include "grcpose/features/template_bank.h"
 #include "grcpose/mesh/onboarding.h"
 #include "grcpose/refine/refine.h"
+#include "grcpose/refine/viewpoint_model.h"
 #include "grcpose/solvers/pnp.h"
 #include "grcpose/solvers/sim3_ransac.h"
 #include "grcpose/track/candidate.h"
@@ -51,8 +52,10 @@ struct FrameEstimatorOptions {
   // Emission renders every candidate into a roi_size (64) px crop: there the edge-collapsed
   // copy of this many faces renders the same silhouette to a fraction of a pixel, for about half
   // the time of a 7-15k face mesh. A textured mesh renders the render mesh instead (its texture
-  // would be baked into the copy's few vertex colours).
-  int max_emission_faces = 3000;
+  // would be baked into the copy's few vertex colours). 1500 against 3000 (causal AR, synth
+  // generated mesh + depth, hard 11-16 and medium 7-8): mean 79.29 -> 79.79, 3.5% less CPU on
+  // hard 11; metric CAD + depth hard 11-14: 85.00 -> 85.17.
+  int max_emission_faces = 1500;
   // After the first emission, the best `refine_top` rows are refined by `refine_iterations`
   // further matcher + solver passes (0 disables).
   int refine_top = 4;
@@ -83,6 +86,12 @@ struct FrameEstimatorOptions {
   // wrong modes of about the same fit (the handle-less views of a mug).
   bool refine_prior_mode = true;
   RefineOptions mode_refine;
+  // Mode refinement reads its correspondence sets from a sparse viewpoint model of the emission
+  // mesh (refine/viewpoint_model.h, `mode_views`, views rendered on first use) instead of
+  // rendering the render mesh at each outer iteration. Off: on the generated + depth lane it
+  // saved about 2% of the CPU for -0.4 mean AR (79.79 -> 79.38, hard 13 -3.1, medium 8 -1.9).
+  bool mode_refine_views = false;
+  SparseViewpointOptions mode_views;
   // Workers over the pool's parents (matcher, solver, emission); results do not depend on it.
   int num_threads = 1;
   uint64_t seed = 0;
@@ -168,6 +177,9 @@ class FrameEstimator {
   Mesh emission_mesh_;  // SimplifyForRendering(object.mesh, options.max_emission_faces)
   // IsClosedOutwardSurface of each: its renders skip back faces.
   bool render_mesh_closed_ = false, emission_mesh_closed_ = false;
+  // Sparse views of render_mesh_ for mode refinement (null when mode_refine_views is off);
+  // shared by copies of the estimator (a view's content depends only on the view).
+  std::shared_ptr<const SparseViewpointModel> mode_views_;
   std::vector<int> slot_of_point_;
 };
 

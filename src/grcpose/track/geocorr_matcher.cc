@@ -74,18 +74,29 @@ void GeoCorrMatcher::SetFrame(const Observation& observation, double metric_diam
     if (affinity_.cols() > 0) best_similarity_[i] = affinity_.row(i).maxCoeff();
   }
 
-  // Grid over the image with cells of the pair window.
-  cell_px_ = std::max(1.0, options_.window * kappa_u_px_);
+  // Grid over the image with cells of the pair window, samples in index order within each cell.
+  // (Cells of half the window examine a third fewer samples but change the order of the pairs,
+  // and with it the rounding of the sums, for no measurable time: 0.5% on synth hard 11.)
+  const double window_px = options_.window * kappa_u_px_;
+  cell_px_ = std::max(1.0, window_px);
+  cell_reach_ = std::max(1, static_cast<int>(std::ceil(window_px / cell_px_)));
   grid_w_ = static_cast<int>(std::ceil(observation.camera.width / cell_px_)) + 1;
   grid_h_ = static_cast<int>(std::ceil(observation.camera.height / cell_px_)) + 1;
-  grid_.assign(static_cast<size_t>(grid_w_) * grid_h_, {});
+  std::vector<int> cell_of_sample(observation.size());
+  cell_begin_.assign(static_cast<size_t>(grid_w_) * grid_h_ + 1, 0);
   for (size_t j = 0; j < observation.size(); ++j) {
     const int gx =
         std::clamp(static_cast<int>(observation.pixels[j].x() / cell_px_), 0, grid_w_ - 1);
     const int gy =
         std::clamp(static_cast<int>(observation.pixels[j].y() / cell_px_), 0, grid_h_ - 1);
-    grid_[static_cast<size_t>(gy) * grid_w_ + gx].push_back(static_cast<int>(j));
+    cell_of_sample[j] = gy * grid_w_ + gx;
+    ++cell_begin_[cell_of_sample[j] + 1];
   }
+  for (size_t c = 1; c < cell_begin_.size(); ++c) cell_begin_[c] += cell_begin_[c - 1];
+  cell_samples_.resize(observation.size());
+  std::vector<int> fill(cell_begin_.begin(), cell_begin_.end() - 1);
+  for (size_t j = 0; j < observation.size(); ++j)
+    cell_samples_[fill[cell_of_sample[j]]++] = static_cast<int>(j);
 }
 
 // Valid pairs (i, j) of the pose's visible object points with the scene samples inside the
@@ -114,16 +125,22 @@ GeoCorrMatcher::CandidatePairs GeoCorrMatcher::CollectPairs(const Sim3d& cam_fro
     out.visible[i] = 1;
     ++out.num_visible_points;
     out.point_depth_m[i] = p_cam.z();
+    // No sample lies within the window of a projection this far off the image.
+    if (!(uv->x() > -window_px && uv->x() < obs.camera.width + window_px && uv->y() > -window_px &&
+          uv->y() < obs.camera.height + window_px))
+      continue;
     const int gx = static_cast<int>(uv->x() / cell_px_), gy = static_cast<int>(uv->y() / cell_px_);
-    for (int cy = gy - 1; cy <= gy + 1; ++cy) {
+    for (int cy = gy - cell_reach_; cy <= gy + cell_reach_; ++cy) {
       if (cy < 0 || cy >= grid_h_) continue;
       const double dy_px = OutsideCell(uv->y(), cy, cell_px_);
-      for (int cx = gx - 1; cx <= gx + 1; ++cx) {
+      for (int cx = gx - cell_reach_; cx <= gx + cell_reach_; ++cx) {
         if (cx < 0 || cx >= grid_w_) continue;
-        // A corner cell whose nearest point lies beyond the window holds no valid pair.
+        // A cell whose nearest point lies beyond the window holds no valid pair.
         const double dx_px = OutsideCell(uv->x(), cx, cell_px_);
         if (dx_px * dx_px + dy_px * dy_px > reject_sq_px) continue;
-        for (const int j : grid_[static_cast<size_t>(cy) * grid_w_ + cx]) {
+        const int cell = cy * grid_w_ + cx;
+        for (int k = cell_begin_[cell]; k < cell_begin_[cell + 1]; ++k) {
+          const int j = cell_samples_[k];
           const double du_sq_px = (obs.pixels[j] - *uv).squaredNorm();
           if (du_sq_px > reject_sq_px) continue;
           const double du_px = std::sqrt(du_sq_px);

@@ -133,10 +133,11 @@ class GeoCorrMatcher {
   std::vector<double> best_similarity_;
   double kappa_u_px_ = 1.0, kappa_d_m_ = 1.0;
   bool use_depth_ = false;
-  // Grid index of scene samples: cell -> sample indices.
+  // Grid index of scene samples (CSR): cell c holds cell_samples_[cell_begin_[c], cell_begin_[c
+  // + 1]); a window reaches cell_reach_ cells either side of the cell of its centre.
   double cell_px_ = 1.0;
-  int grid_w_ = 0, grid_h_ = 0;
-  std::vector<std::vector<int>> grid_;
+  int grid_w_ = 0, grid_h_ = 0, cell_reach_ = 1;
+  std::vector<int> cell_begin_, cell_samples_;
   std::vector<int> slot_of_point_;
 };
 
