@@ -19,10 +19,7 @@ using testing::TestSeed;
 
 constexpr double kDeg = M_PI / 180.0;
 
-const Mesh& Box() {
-  static const Mesh mesh = testing::MakeColoredBox(Vec3(0.04, 0.06, 0.08));
-  return mesh;
-}
+const Mesh& Box() { return testing::RefineTestBox(); }
 
 struct Scene {
   PinholeCamera camera = testing::VgaCamera();

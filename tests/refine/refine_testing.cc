@@ -38,6 +38,11 @@ Mesh MakeColoredBox(const Vec3& half_extent) {
   return mesh;
 }
 
+const Mesh& RefineTestBox() {
+  static const Mesh mesh = MakeColoredBox(Vec3(0.04, 0.06, 0.08));
+  return mesh;
+}
+
 Sim3d ObjectPoseInFront() {
   Sim3d pose;
   pose.rotation = So3Exp(Vec3(0.5, -0.7, 0.3));

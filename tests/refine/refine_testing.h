@@ -17,6 +17,9 @@ namespace grcpose::testing {
 // vertex colour at each of its 24 vertices (no symmetry in shape or appearance).
 Mesh MakeColoredBox(const Vec3& half_extent);
 
+// The refine tests' object: MakeColoredBox with half extents 4 x 6 x 8 cm, built once.
+const Mesh& RefineTestBox();
+
 // A generic view of an object 0.6 m in front of the camera.
 Sim3d ObjectPoseInFront();
 

@@ -19,10 +19,24 @@ using testing::TestSeed;
 
 constexpr double kDeg = M_PI / 180.0;
 
-const Mesh& Box() {
-  static const Mesh mesh = testing::MakeColoredBox(Vec3(0.04, 0.06, 0.08));
-  return mesh;
-}
+const Mesh& Box() { return testing::RefineTestBox(); }
+
+// The box in front of the camera, its clean frame and the refinement input reading `views`.
+struct ViewsScene {
+  PinholeCamera camera = testing::VgaCamera();
+  Sim3d truth = testing::ObjectPoseInFront();
+  testing::SyntheticFrame frame = testing::RenderSyntheticFrame(Box(), truth, camera);
+  RefineInput Input(const SparseViewpointModel& views, bool with_depth) const {
+    RefineInput input;
+    input.camera = camera;
+    input.mask = frame.mask;
+    if (with_depth) input.depth = frame.depth;
+    input.bgr = frame.bgr;
+    input.mesh = &Box();
+    input.views = &views;
+    return input;
+  }
+};
 
 // The direction of the camera centre from the mesh centre.
 Vec3 ViewDirection(const Sim3d& cam_from_obj, const Vec3& centre_in_obj) {
@@ -87,16 +101,9 @@ TEST(SparseViewpointModel, ContourPointsProjectOntoTheSilhouetteOfAPoseFromTheir
 
 TEST(SparseViewpointModel, RefinementFromViewsConvergesLikeTheRenderedSets) {
   const SparseViewpointModel model(Box());
-  const PinholeCamera camera = testing::VgaCamera();
-  const Sim3d truth = testing::ObjectPoseInFront();
-  const testing::SyntheticFrame frame = testing::RenderSyntheticFrame(Box(), truth, camera);
-  RefineInput input;
-  input.camera = camera;
-  input.mask = frame.mask;
-  input.depth = frame.depth;
-  input.bgr = frame.bgr;
-  input.mesh = &Box();
-  input.views = &model;
+  const ViewsScene scene;
+  const Sim3d& truth = scene.truth;
+  const RefineInput input = scene.Input(model, /*with_depth=*/true);
   Rng rng(TestSeed());
   for (int trial = 0; trial < 5; ++trial) {
     const Sim3d start = testing::PerturbPose(rng, truth, 5 * kDeg, 0.01);
@@ -111,15 +118,9 @@ TEST(SparseViewpointModel, RefinementFromViewsConvergesLikeTheRenderedSets) {
 // RGB only (silhouette and colour), as RefinePose.RgbOnlySilhouetteAndColourReduceTheError.
 TEST(SparseViewpointModel, RgbOnlyRefinementFromViewsReducesTheError) {
   const SparseViewpointModel model(Box());
-  const PinholeCamera camera = testing::VgaCamera();
-  const Sim3d truth = testing::ObjectPoseInFront();
-  const testing::SyntheticFrame frame = testing::RenderSyntheticFrame(Box(), truth, camera);
-  RefineInput input;
-  input.camera = camera;
-  input.mask = frame.mask;
-  input.bgr = frame.bgr;
-  input.mesh = &Box();
-  input.views = &model;
+  const ViewsScene scene;
+  const Sim3d& truth = scene.truth;
+  const RefineInput input = scene.Input(model, /*with_depth=*/false);
   Rng rng(TestSeed());
   for (int trial = 0; trial < 4; ++trial) {
     Sim3d start = testing::PerturbPose(rng, truth, 3 * kDeg, 0.0);

@@ -156,6 +156,25 @@ void Associate(const FrameData& frame, const Sim3d& cam_from_obj, const RefineOp
   }
 }
 
+// Adds the surface point (object frame, with its mesh colour) to `set` when a measurement is
+// associated with it at cam_from_obj (depth nearby, or colour under it).
+void AddSurfacePoint(const SetBuilder& builder, const FrameData& frame, const Sim3d& cam_from_obj,
+                     const Vec3& point_in_obj, const Vec3& normal_in_obj, const cv::Vec3b& bgr,
+                     Correspondences* set) {
+  refine_detail::SurfacePoint sp;
+  sp.point_in_obj = point_in_obj;
+  sp.normal_in_obj = normal_in_obj;
+  if (builder.active->rgb) {
+    sp.has_color = true;
+    sp.model_chroma = refine_detail::Chromaticity(bgr[0], bgr[1], bgr[2]);
+  }
+  Associate(frame, cam_from_obj, *builder.options, &sp);
+  if (!sp.has_depth && !sp.has_color) return;
+  set->num_depth += sp.has_depth;
+  set->num_color += sp.has_color;
+  set->surface.push_back(sp);
+}
+
 // The correspondence set of the sparse view nearest cam_from_obj: no render.
 std::optional<Correspondences> SetFromView(const SetBuilder& builder, const FrameData& frame,
                                            const Sim3d& cam_from_obj) {
@@ -171,19 +190,8 @@ std::optional<Correspondences> SetFromView(const SetBuilder& builder, const Fram
     for (const Vec3& p : view.contour_in_obj) set.contour.push_back({p, target_px});
   }
   for (size_t k = 0; k < view.surface_in_obj.size(); ++k) {
-    refine_detail::SurfacePoint sp;
-    sp.point_in_obj = view.surface_in_obj[k];
-    sp.normal_in_obj = view.surface_normal_in_obj[k];
-    if (builder.active->rgb) {
-      const cv::Vec3b& c = view.surface_bgr[k];
-      sp.has_color = true;
-      sp.model_chroma = refine_detail::Chromaticity(c[0], c[1], c[2]);
-    }
-    Associate(frame, cam_from_obj, *builder.options, &sp);
-    if (!sp.has_depth && !sp.has_color) continue;
-    set.num_depth += sp.has_depth;
-    set.num_color += sp.has_color;
-    set.surface.push_back(sp);
+    AddSurfacePoint(builder, frame, cam_from_obj, view.surface_in_obj[k],
+                    view.surface_normal_in_obj[k], view.surface_bgr[k], &set);
   }
   if (set.contour.empty() && set.surface.empty()) return std::nullopt;
   return set;
@@ -235,22 +243,10 @@ std::optional<Correspondences> BuildCorrespondences(const SetBuilder& builder,
   }
   const Mat3 obj_from_cam_rotation = cam_from_obj.rotation.transpose();
   for (size_t k = num_contour; k < at.size(); ++k) {
-    const SurfaceAttributes& a = at[k];
-    const cv::Vec3f& p = a.point_in_obj;
-    const cv::Vec3f& n = a.normal_in_cam;
-    refine_detail::SurfacePoint sp;
-    sp.point_in_obj = Vec3(p[0], p[1], p[2]);
-    sp.normal_in_obj = obj_from_cam_rotation * Vec3(n[0], n[1], n[2]);
-    if (builder.active->rgb) {
-      const cv::Vec3b& c = a.color;
-      sp.has_color = true;
-      sp.model_chroma = refine_detail::Chromaticity(c[0], c[1], c[2]);
-    }
-    Associate(frame, cam_from_obj, options, &sp);
-    if (!sp.has_depth && !sp.has_color) continue;
-    set.num_depth += sp.has_depth;
-    set.num_color += sp.has_color;
-    set.surface.push_back(sp);
+    const cv::Vec3f& p = at[k].point_in_obj;
+    const cv::Vec3f& n = at[k].normal_in_cam;
+    AddSurfacePoint(builder, frame, cam_from_obj, Vec3(p[0], p[1], p[2]),
+                    obj_from_cam_rotation * Vec3(n[0], n[1], n[2]), at[k].color, &set);
   }
   if (set.contour.empty() && set.surface.empty()) return std::nullopt;
   return set;
