@@ -91,6 +91,8 @@ struct FrameEstimatorOptions {
   // rendering the render mesh at each outer iteration. Off: on the generated + depth lane it
   // saved about 2% of the CPU for -0.4 mean AR (79.79 -> 79.38, hard 13 -3.1, medium 8 -1.9).
   bool mode_refine_views = false;
+  // Its point budgets follow mode_refine (max_contour_points, max_surface_points) and its
+  // closed_surface the emission mesh; num_views and render_px are its own.
   SparseViewpointOptions mode_views;
   // Workers over the pool's parents (matcher, solver, emission); results do not depend on it.
   int num_threads = 1;
