@@ -74,20 +74,6 @@ std::vector<Vec3> IcosphereVertices(int subdivisions) {
   return v;
 }
 
-Sim3d LookAtCamFromObj(const Vec3& camera_dir_in_obj, const Vec3& centre_in_obj, double distance) {
-  const Vec3 z_cam = -camera_dir_in_obj.normalized();  // optical axis, towards the object
-  const Vec3 up = std::abs(z_cam.z()) > 0.99 ? Vec3::UnitY() : Vec3::UnitZ();
-  // Image y points down, so x = (-up) x z and y = z x x.
-  const Vec3 x_cam = (-up).cross(z_cam).normalized();
-  const Vec3 y_cam = z_cam.cross(x_cam);
-  Sim3d cam_from_obj;
-  cam_from_obj.rotation.row(0) = x_cam.transpose();
-  cam_from_obj.rotation.row(1) = y_cam.transpose();
-  cam_from_obj.rotation.row(2) = z_cam.transpose();
-  cam_from_obj.translation = Vec3(0, 0, distance) - cam_from_obj.rotation * centre_in_obj;
-  return cam_from_obj;
-}
-
 namespace {
 
 Vec3 ObjectCentre(const OnboardedObject& object) {

@@ -103,10 +103,6 @@ class TemplateBank {
 // (12, 42, 162, 642, ...), unit vectors in a fixed order.
 std::vector<Vec3> IcosphereVertices(int subdivisions);
 
-// cam_from_obj of a camera at c_o + distance * camera_dir looking at c_o; the image "up" is the
-// object's +z axis, or +y when looking along z (|camera_dir . z| > 0.99).
-Sim3d LookAtCamFromObj(const Vec3& camera_dir_in_obj, const Vec3& centre_in_obj, double distance);
-
 // The templates' camera and distance for an object (same as Build).
 PinholeCamera TemplateCamera(const OnboardedObject& object, const TemplateBankOptions& options,
                              double* canonical_distance_m = nullptr);

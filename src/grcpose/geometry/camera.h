@@ -3,6 +3,7 @@
 #include <optional>
 #include <string>
 
+#include "grcpose/geometry/sim3.h"
 #include "grcpose/geometry/so3.h"
 
 namespace grcpose {
@@ -37,5 +38,9 @@ struct PinholeCamera {
   PinholeCamera CroppedAndScaled(double x0, double y0, double crop_w, double crop_h, int out_w,
                                  int out_h) const;
 };
+
+// cam_from_obj of a camera at c_o + distance * camera_dir looking at c_o; the image "up" is the
+// object's +z axis, or +y when looking along z (|camera_dir . z| > 0.99).
+Sim3d LookAtCamFromObj(const Vec3& camera_dir_in_obj, const Vec3& centre_in_obj, double distance);
 
 }  // namespace grcpose

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "grcpose/core/error.h"
+#include "grcpose/geometry/camera.h"
 #include "grcpose/refine/refine_terms.h"
 #include "grcpose/render/rasterizer.h"
 
@@ -23,22 +24,6 @@ std::vector<Vec3> FibonacciSphere(int n) {
   return directions;
 }
 
-// The camera at centre + distance * direction looking at the centre (any roll: the silhouette
-// does not depend on it).
-Sim3d LookAtCentre(const Vec3& centre, const Vec3& direction, double distance) {
-  const Vec3 z_axis = -direction;
-  const Vec3 up = std::abs(z_axis.z()) < 0.9 ? Vec3::UnitZ() : Vec3::UnitY();
-  const Vec3 x_axis = up.cross(z_axis).normalized();
-  const Vec3 y_axis = z_axis.cross(x_axis);
-  Sim3d cam_from_obj;
-  cam_from_obj.rotation.row(0) = x_axis.transpose();
-  cam_from_obj.rotation.row(1) = y_axis.transpose();
-  cam_from_obj.rotation.row(2) = z_axis.transpose();
-  cam_from_obj.translation = -(cam_from_obj.rotation * (centre + distance * direction));
-  cam_from_obj.scale = 1.0;
-  return cam_from_obj;
-}
-
 }  // namespace
 
 std::string SparseViewpointOptions::Validate() const {
@@ -57,9 +42,7 @@ SparseViewpointModel::SparseViewpointModel(const Mesh& mesh, const SparseViewpoi
   if (mesh.vertices.empty() || mesh.faces.empty()) {
     throw InputError("<mesh>", "sparse viewpoint model of an empty mesh");
   }
-  Eigen::AlignedBox3d box;
-  for (const Eigen::Vector3f& v : mesh.vertices) box.extend(v.cast<double>());
-  centre_in_obj_ = box.center();
+  centre_in_obj_ = MeshBoundingBox(mesh).center();
   for (const Eigen::Vector3f& v : mesh.vertices)
     radius_obj_ = std::max(radius_obj_, (v.cast<double>() - centre_in_obj_).norm());
   if (!(radius_obj_ > 0) || !std::isfinite(radius_obj_)) {
@@ -84,10 +67,8 @@ int SparseViewpointModel::NearestView(const Vec3& direction_in_obj) const {
 }
 
 const SparseView& SparseViewpointModel::ViewFor(const Sim3d& cam_from_obj) const {
-  // Camera centre in the object frame: x with s R x + t = 0.
-  const Vec3 centre_of_camera =
-      -(cam_from_obj.rotation.transpose() * cam_from_obj.translation) / cam_from_obj.scale;
-  return View(NearestView(centre_of_camera - centre_in_obj_));
+  const Vec3 camera_centre_in_obj = cam_from_obj.Inverse().translation;
+  return View(NearestView(camera_centre_in_obj - centre_in_obj_));
 }
 
 const SparseView& SparseViewpointModel::View(int k) const {
@@ -103,7 +84,8 @@ SparseView SparseViewpointModel::RenderView(int k) const {
   SparseView view;
   view.direction_in_obj = directions_[k];
   const double distance = options_.distance_radii * radius_obj_;
-  const Sim3d cam_from_obj = LookAtCentre(centre_in_obj_, directions_[k], distance);
+  // Any roll serves: the silhouette does not depend on it.
+  const Sim3d cam_from_obj = LookAtCamFromObj(directions_[k], centre_in_obj_, distance);
   // The bounding sphere fills 95% of the render.
   const int n = options_.render_px;
   PinholeCamera camera;

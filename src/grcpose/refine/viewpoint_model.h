@@ -57,7 +57,6 @@ class SparseViewpointModel {
 
   int num_views() const { return static_cast<int>(directions_.size()); }
   const Vec3& centre_in_obj() const { return centre_in_obj_; }
-  const Mesh& mesh() const { return mesh_; }
   int num_rendered() const { return num_rendered_.load(); }  // views rendered so far
 
  private:

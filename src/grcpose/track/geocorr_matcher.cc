@@ -77,9 +77,7 @@ void GeoCorrMatcher::SetFrame(const Observation& observation, double metric_diam
   // Grid over the image with cells of the pair window, samples in index order within each cell.
   // (Cells of half the window examine a third fewer samples but change the order of the pairs,
   // and with it the rounding of the sums, for no measurable time: 0.5% on synth hard 11.)
-  const double window_px = options_.window * kappa_u_px_;
-  cell_px_ = std::max(1.0, window_px);
-  cell_reach_ = std::max(1, static_cast<int>(std::ceil(window_px / cell_px_)));
+  cell_px_ = std::max(1.0, options_.window * kappa_u_px_);
   grid_w_ = static_cast<int>(std::ceil(observation.camera.width / cell_px_)) + 1;
   grid_h_ = static_cast<int>(std::ceil(observation.camera.height / cell_px_)) + 1;
   std::vector<int> cell_of_sample(observation.size());
@@ -130,10 +128,10 @@ GeoCorrMatcher::CandidatePairs GeoCorrMatcher::CollectPairs(const Sim3d& cam_fro
           uv->y() < obs.camera.height + window_px))
       continue;
     const int gx = static_cast<int>(uv->x() / cell_px_), gy = static_cast<int>(uv->y() / cell_px_);
-    for (int cy = gy - cell_reach_; cy <= gy + cell_reach_; ++cy) {
+    for (int cy = gy - 1; cy <= gy + 1; ++cy) {
       if (cy < 0 || cy >= grid_h_) continue;
       const double dy_px = OutsideCell(uv->y(), cy, cell_px_);
-      for (int cx = gx - cell_reach_; cx <= gx + cell_reach_; ++cx) {
+      for (int cx = gx - 1; cx <= gx + 1; ++cx) {
         if (cx < 0 || cx >= grid_w_) continue;
         // A cell whose nearest point lies beyond the window holds no valid pair.
         const double dx_px = OutsideCell(uv->x(), cx, cell_px_);
@@ -214,7 +212,7 @@ SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in, const Du
   const bool want_tokens = with_tokens && slot_of_point_.size() == num_points &&
                            scene_descriptors_.cols() > 0 &&
                            scene_descriptors_.rows() == static_cast<Eigen::Index>(obs.size());
-  std::vector<int> token_points;
+  std::vector<TokenPoint> token_points;
   double entropy_sum = 0, mass_sum = 0, sim_sum = 0, sim_weight = 0;
   for (size_t i = 0; i < num_points; ++i) {
     const int b = in.row_begin[i], e = in.row_begin[i + 1];
@@ -257,7 +255,7 @@ SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in, const Du
     out.row_mass.push_back(mass);
     out.weight.push_back(spread.matchability * mass * spread.mean_inv_var);
     if (want_tokens && slot_of_point_[i] >= 0) {
-      token_points.push_back(static_cast<int>(i));
+      token_points.push_back({static_cast<int>(i), mass});
       out.token_slot.push_back(slot_of_point_[i]);
       out.token_weight.push_back(out.weight.back());
     }
@@ -275,16 +273,15 @@ SoftCorrespondences GeoCorrMatcher::Aggregate(const CandidatePairs& in, const Du
 // The memory token of each listed point: its expected scene descriptor sum_j C_ij f_j / sum_j
 // C_ij, one row of out.token_descriptors per point.
 void GeoCorrMatcher::FillTokens(const CandidatePairs& in, const DualSoftmax& softmax,
-                                const std::vector<int>& token_points,
+                                const std::vector<TokenPoint>& token_points,
                                 SoftCorrespondences& out) const {
   if (token_points.empty()) return;
   out.token_descriptors.setZero(static_cast<Eigen::Index>(token_points.size()),
                                 scene_descriptors_.cols());
   for (size_t t = 0; t < token_points.size(); ++t) {
-    const size_t i = static_cast<size_t>(token_points[t]);
+    const size_t i = static_cast<size_t>(token_points[t].point);
     const int b = in.row_begin[i], e = in.row_begin[i + 1];
-    double mass = 0;
-    for (int k = b; k < e; ++k) mass += softmax.c_pair[k];
+    const double mass = token_points[t].mass;
     auto token = out.token_descriptors.row(static_cast<Eigen::Index>(t));
     for (int k = b; k < e; ++k) {
       token += static_cast<float>(softmax.c_pair[k] / mass) * scene_descriptors_.row(in.pairs[k].j);

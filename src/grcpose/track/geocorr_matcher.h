@@ -117,8 +117,13 @@ class GeoCorrMatcher {
   DualSoftmax ComputeDualSoftmax(const CandidatePairs& in) const;
   SoftCorrespondences Aggregate(const CandidatePairs& in, const DualSoftmax& softmax,
                                 bool with_tokens) const;
+  // An object point that gets a memory token, with its row mass sum_j C_ij.
+  struct TokenPoint {
+    int point;
+    double mass;
+  };
   void FillTokens(const CandidatePairs& in, const DualSoftmax& softmax,
-                  const std::vector<int>& token_points, SoftCorrespondences& out) const;
+                  const std::vector<TokenPoint>& token_points, SoftCorrespondences& out) const;
   PointSpread Spread(const CandidatePairs& in, const DualSoftmax& softmax, size_t i,
                      const PointMass& m) const;
 
@@ -134,9 +139,9 @@ class GeoCorrMatcher {
   double kappa_u_px_ = 1.0, kappa_d_m_ = 1.0;
   bool use_depth_ = false;
   // Grid index of scene samples (CSR): cell c holds cell_samples_[cell_begin_[c], cell_begin_[c
-  // + 1]); a window reaches cell_reach_ cells either side of the cell of its centre.
+  // + 1]); cells are at least the window, so a window reaches one cell either side.
   double cell_px_ = 1.0;
-  int grid_w_ = 0, grid_h_ = 0, cell_reach_ = 1;
+  int grid_w_ = 0, grid_h_ = 0;
   std::vector<int> cell_begin_, cell_samples_;
   std::vector<int> slot_of_point_;
 };
